@@ -17,6 +17,7 @@ lockstep) and ``replay`` (logged inputs, lockstep): only the backend differs.
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 from dataclasses import dataclass
 from typing import Any, Sequence
@@ -45,7 +46,15 @@ class Daemon:
 
     def run(self, duration_ns: int | None = None) -> None:
         """Run the loops (blocking) until stopped or ``duration_ns`` of the backend clock passed."""
-        run_coroutine(self.executive.run(duration_ns))
+        # Everything built so far lives for the whole run: collect once, then move it out of the
+        # collector's reach, so a full collection mid-run scans only young objects (measured: one
+        # 12 ms gen-2 pause in 15 s of bench loops without this, longer than two ticks).
+        gc.collect()
+        gc.freeze()
+        try:
+            run_coroutine(self.executive.run(duration_ns))
+        finally:
+            gc.unfreeze()
 
 
 def run_coroutine(coro: Any) -> Any:

@@ -40,9 +40,19 @@ def _cpu_seconds() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def _start_hog() -> subprocess.Popen:
-    """A process spinning on the core the daemon is not pinned to (or anywhere, unpinned)."""
-    return subprocess.Popen([sys.executable, "-c", "while True:\n    pass\n"], stdout=subprocess.DEVNULL)
+def _start_hog(loops_cores: list[int]) -> subprocess.Popen:
+    """A process spinning on a core the daemon is not pinned to (anywhere when it is unpinned).
+
+    A child inherits the daemon's SCHED_FIFO priority and affinity; left so, a spinning hog at the
+    loops' own priority on the loops' own core would never give the core back.
+    """
+    every_core = set(range(os.cpu_count() or 1))
+    cores = sorted(every_core - set(loops_cores) or every_core)
+    code = ("import os\n"
+            "os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))\n"
+            f"os.sched_setaffinity(0, {cores})\n"
+            "while True:\n    pass\n")
+    return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL)
 
 
 def measure(config, duration_s: float, busy: bool) -> dict:
@@ -56,7 +66,7 @@ def measure(config, duration_s: float, busy: bool) -> dict:
     apply_process_tuning(config.loops)
     backend = build_backend("sim", config, realtime=True)
     session = SimSession(config, backend.world, endless=True)
-    hog = _start_hog() if busy else None
+    hog = _start_hog(config.loops.cpu_affinity) if busy else None
     try:
         with tempfile.TemporaryDirectory() as tmp, TelemetryHub(config, backend.clock, log_path=str(Path(tmp) / "bench.mcap")) as telemetry:
             daemon = build_daemon(config, backend, telemetry, commands=telemetry.commands, mode="run",
