@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 _HEAD_RADIUS_M = 0.2  # bounds the head's rim around the face centre
 
@@ -133,25 +134,8 @@ def find_contact(
     d_a, d_b = signed(t_a), signed(t_b)
     if d_a * d_b > 0.0 or (d_a == 0.0 and d_b == 0.0):
         return None
-    # Illinois regula falsi: d is nearly linear over a step, so a handful of iterations suffice.
-    lo, hi, f_lo, f_hi = t_a, t_b, d_a, d_b
-    t = lo
-    side = 0
-    for _ in range(40):
-        t = (lo * f_hi - hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
-        f = signed(t)
-        if abs(f) < 1e-9 or hi - lo < 1e-12:
-            break
-        if (f > 0.0) == (f_hi > 0.0):
-            hi, f_hi = t, f
-            if side == -1:
-                f_lo *= 0.5
-            side = -1
-        else:
-            lo, f_lo = t, f
-            if side == 1:
-                f_hi *= 0.5
-            side = 1
+    # d is nearly linear over a step: Brent's method needs a handful of evaluations.
+    t = brentq(signed, t_a, t_b, xtol=1e-12, rtol=4 * np.finfo(float).eps)
     c, R = motion.pose_at(t)
     point = p_a + ((t - t_a) / span) * seg
     local = R.T @ (point - c)

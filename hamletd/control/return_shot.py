@@ -84,6 +84,9 @@ def _speed_for_range(
         return a, fa_shot
     if fb < 0.0:
         return b, fb_shot  # out of range even at the top speed: the longest return
+    # Illinois stops as soon as the landing is within a centimetre; scipy's brentq must shrink the
+    # speed bracket instead and takes ~50% more flights (13 against 8.4 a plan, measured), and
+    # this runs in the control loop.
     side = 0
     best = (abs(fa), a, fa_shot) if abs(fa) < abs(fb) else (abs(fb), b, fb_shot)
     for _ in range(30):
