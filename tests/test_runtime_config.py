@@ -92,6 +92,16 @@ def test_config_check_refuses_a_missing_calibration_file(tmp_path):
     assert bad.returncode == 2 and "cameras.calibration" in bad.stderr
 
 
+def test_config_check_loads_the_policy_model_when_the_strategy_is_learned(tmp_path):
+    (tmp_path / "junk.onnx").write_bytes(b"not a model")
+    model_line = f"[policy]\nmodel = '{tmp_path / 'junk.onnx'}'\n"
+    unused = run_cli("config", "check", str(write(tmp_path, model_line)))
+    assert unused.returncode == 0, unused.stderr  # strategy model: the file is never opened
+    learned = run_cli("config", "check", str(write(tmp_path, model_line + "[arm]\nstrategy = 'learned'\n")))
+    assert learned.returncode == 2 and "junk.onnx" in learned.stderr
+    assert learned.stderr.count("\n") == 1 and "Traceback" not in learned.stderr
+
+
 def test_config_show_from_any_folder_uses_the_packaged_default(tmp_path):
     shown = run_cli("config", "show", cwd=tmp_path)
     assert shown.returncode == 0, shown.stderr

@@ -44,6 +44,11 @@ def _check_referenced_files(config, label: str) -> None:
     if not urdf.is_file():
         raise ConfigError(f"{label}: arm.urdf: no such file: {urdf}")
     arm_limits(urdf)
+    if config.arm.strategy == "learned":  # the model is loaded (and its shapes checked) only then
+        from hamletd.control.policy_runtime import ArmPolicyRuntime
+
+        pc = config.policy
+        ArmPolicyRuntime(config.resolve_path(pc.model), pc.history, pc.intra_op_threads, warmup_runs=1)
 
 
 def run_show(args: argparse.Namespace) -> int:
