@@ -31,6 +31,7 @@ from hamletd.control.kinematics import ArmKinematics
 from policies.arm_policy_net import ArmPolicyNet
 from policies.imitation import ImitationData, ImitationTeacher
 from policies.serve_distribution import random_serves, write_scenarios
+from sim_backend.scenarios import load_scenarios
 
 HIDDEN = (128, 128, 64)  # with the output layer: the paper's four-layer MLP
 
@@ -56,7 +57,7 @@ def collect(
             hits = sum(o.hit for o in outcomes)
             print(f"  round {round_id}: serve {done}/{total}, {hits} hits", file=sys.stderr, flush=True)
 
-    run = run_serves(cfg, scenarios, 1, park=False, progress=progress, teacher_factory=teacher_factory)
+    run = run_serves(cfg, load_scenarios(scenarios), 1, park=False, progress=progress, teacher_factory=teacher_factory)
     data = teachers[0].data()
     n = len(run.outcomes)
     stats = {

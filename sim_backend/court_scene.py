@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
 
 from hamletd.court import (
     DOUBLES_LONG_SERVICE_INSET,
@@ -20,6 +19,7 @@ from hamletd.court import (
     NET_HEIGHT_POSTS,
     SHORT_SERVICE_LINE,
 )
+from sim_backend.bullet import pybullet as p
 from sim_backend.shuttle import NET_DEPTH_M, POST_RADIUS_M
 
 LINE_WIDTH_M = 0.04  # BWF: lines are 40 mm wide

@@ -21,7 +21,6 @@ from fractions import Fraction
 from typing import Literal
 
 import numpy as np
-import pybullet as p
 
 from calibration.rig_file import load_rig
 from drivers.interfaces import ArmState, ChassisState
@@ -29,6 +28,7 @@ from hamletd.clock import NS_PER_S, ManualClock
 from hamletd.config import HamletConfig
 from hamletd.flight_model import GRAVITY
 from hamletd.robot_model import RACKET_HEAD_SEMI_AXES
+from sim_backend.bullet import pybullet as p
 from sim_backend.camera_model import StereoProjector
 from sim_backend.cameras import CameraSimulator
 from sim_backend.court_scene import build_court

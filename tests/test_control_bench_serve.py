@@ -49,9 +49,8 @@ def test_a_bad_scenarios_file_is_one_line_and_exit_2(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "hamletd", "bench", "serve", "--scenarios", str(bad)],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
-    lines = [line for line in proc.stderr.splitlines() if line.startswith("hamletd:")]
-    assert len(lines) == 1 and str(bad) in lines[0] and "position" in lines[0]
-    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hamletd: ") and str(bad) in lines[0] and "position" in lines[0]
 
 
 def test_a_bad_policy_model_is_one_line_and_exit_2(tmp_path, scenarios):
@@ -62,5 +61,5 @@ def test_a_bad_policy_model_is_one_line_and_exit_2(tmp_path, scenarios):
     proc = subprocess.run([sys.executable, "-m", "hamletd", "bench", "serve", "--config", str(config), "--strategy", "learned",
                            "--scenarios", str(scenarios), "--trials", "1"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
-    lines = [line for line in proc.stderr.splitlines() if line.startswith("hamletd:")]
-    assert len(lines) == 1 and f"{model}: not an ONNX file" in lines[0]
+    lines = proc.stderr.splitlines()  # nothing before it: no heading, no pybullet banner
+    assert len(lines) == 1 and lines[0].startswith(f"hamletd: {model}: not an ONNX file")

@@ -92,6 +92,22 @@ def test_config_check_refuses_a_missing_calibration_file(tmp_path):
     assert bad.returncode == 2 and "cameras.calibration" in bad.stderr
 
 
+def test_config_check_refuses_an_unknown_can_interface(tmp_path):
+    bad = run_cli("config", "check", str(write(tmp_path, "[drivers]\ninterface = 'sockcan'\n")))
+    assert bad.returncode == 2 and "drivers.interface: not a python-can interface" in bad.stderr
+
+
+def test_an_output_file_in_a_missing_folder_is_refused_before_any_work(tmp_path):
+    bad = run_cli("bench", "predict", "--json", str(tmp_path / "nope" / "predict.json"))
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "no such folder" in bad.stderr
+
+
+def test_config_check_refuses_a_bad_scenarios_file(tmp_path):
+    (tmp_path / "serves.json").write_text('{"name": "not a list"}')
+    bad = run_cli("config", "check", str(write(tmp_path, f"[sim]\nscenarios = '{tmp_path / 'serves.json'}'\n")))
+    assert bad.returncode == 2 and "serves.json" in bad.stderr and bad.stderr.count("\n") == 1
+
+
 def test_config_check_loads_the_policy_model_when_the_strategy_is_learned(tmp_path):
     (tmp_path / "junk.onnx").write_bytes(b"not a model")
     model_line = f"[policy]\nmodel = '{tmp_path / 'junk.onnx'}'\n"

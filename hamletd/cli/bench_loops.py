@@ -19,7 +19,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from hamletd.cli.common import add_config_argument, positive_float
+from hamletd.cli.common import add_config_argument, output_file, positive_float
 
 TARGET_P99_US = 100.0
 STRETCH_P99_US = 20.0
@@ -29,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("loops", help="wake lateness, compute time and deadline misses of the daemon's loops")
     add_config_argument(p)
     p.add_argument("--duration", type=positive_float, default=60.0, metavar="S", help="seconds per condition (default 60)")
-    p.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    p.add_argument("--json", type=output_file, metavar="FILE", help="write the results as JSON")
     p.add_argument("--conditions", choices=("idle", "busy", "both"), default="both",
                    help="other core idle, busy with a spinning process, or both (default)")
     p.set_defaults(handler=run)

@@ -11,7 +11,7 @@ import argparse
 import math
 import sys
 
-from hamletd.cli.common import add_config_argument, non_negative_int, positive_int
+from hamletd.cli.common import add_config_argument, non_negative_int, output_file, positive_int
 
 TARGETS_M = {0.15: 0.36, 0.30: 0.05, 0.50: 0.025}
 FRAME_BUDGET_US = 5000.0  # one 200 Hz frame
@@ -38,8 +38,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="also fit the first N flights offline (robust least squares of p0, v0, L) for comparison")
     p.add_argument("--cost-frames", type=positive_int, default=200, metavar="N",
                    help="camera frames rendered to time the detector (default 200)")
-    p.add_argument("--json", metavar="FILE", help="write the results as JSON (and the PNG beside it)")
-    p.add_argument("--plot", metavar="FILE.png", help="where the PNG goes (default: beside --json, else ./bench_predict.png)")
+    p.add_argument("--json", type=output_file, metavar="FILE", help="write the results as JSON (and the PNG beside it)")
+    p.add_argument("--plot", type=output_file, metavar="FILE.png", help="where the PNG goes (default: beside --json, else ./bench_predict.png)")
     add_config_argument(p)
     p.set_defaults(handler=run)
 

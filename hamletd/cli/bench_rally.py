@@ -17,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from hamletd.cli.common import add_config_argument, non_negative_int, positive_int
+from hamletd.cli.common import add_config_argument, non_negative_int, output_file, positive_int
 
 _REPLY_DELAY_S = 0.4  # the opponent's reaction after the return came down
 _REPLY_HEIGHT_M = 1.0
@@ -39,8 +39,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sets", type=positive_int, default=3, metavar="N", help="sets (default 3, as the paper)")
     p.add_argument("--rounds", type=positive_int, default=100, metavar="N", help="opponent shots per set (default 100)")
     p.add_argument("--seed", type=non_negative_int, metavar="N", help="seed of the simulator and the opponent (default: [sim] seed)")
-    p.add_argument("--json", metavar="FILE", help="write the SPEC JSON (and the PNG beside it)")
-    p.add_argument("--plot", metavar="FILE.png", help="where the PNG goes (default: beside --json, else ./bench_rally.png)")
+    p.add_argument("--json", type=output_file, metavar="FILE", help="write the SPEC JSON (and the PNG beside it)")
+    p.add_argument("--plot", type=output_file, metavar="FILE.png", help="where the PNG goes (default: beside --json, else ./bench_rally.png)")
     add_config_argument(p)
     p.set_defaults(handler=run)
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from hamletd.cli.common import add_config_argument, non_negative_int, positive_int
+from hamletd.cli.common import add_config_argument, non_negative_int, output_file, positive_int
 
 TARGET_HIT_RATE = 0.91  # the paper's model-based figures (Tab. I)
 TARGET_SUCCESS_RATE = 0.775
@@ -40,8 +40,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trials", type=positive_int, default=10, metavar="N", help="serves per scenario (default 10)")
     p.add_argument("--scenarios", metavar="FILE", help="scenarios JSON (default: [sim] scenarios)")
     p.add_argument("--seed", type=non_negative_int, metavar="N", help="simulator seed (default: [sim] seed)")
-    p.add_argument("--json", metavar="FILE", help="write the SPEC JSON (and the PNG beside it)")
-    p.add_argument("--plot", metavar="FILE.png", help="where the PNG goes (default: beside --json, else ./bench_serve.png)")
+    p.add_argument("--json", type=output_file, metavar="FILE", help="write the SPEC JSON (and the PNG beside it)")
+    p.add_argument("--plot", type=output_file, metavar="FILE.png", help="where the PNG goes (default: beside --json, else ./bench_serve.png)")
     add_config_argument(p)
     p.set_defaults(handler=run)
 
@@ -112,16 +112,16 @@ def run_on_simulator(
 
 def run_serves(
     config,
-    scenarios_path: Path,
+    scenarios: list,
     trials: int,
     park: bool,
     progress: Callable[[int, int, list], None],
     teacher_factory: Callable[[object], object] | None = None,
 ) -> ServeRun:
     """Serve every scenario ``trials`` times against the daemon, each serve an independent trial."""
-    from sim_backend.scenarios import load_scenarios, plan_serves
+    from sim_backend.scenarios import plan_serves
 
-    requests = plan_serves(load_scenarios(scenarios_path), trials)
+    requests = plan_serves(scenarios, trials)
 
     def prepare(world) -> None:
         if park:
@@ -236,13 +236,21 @@ def _plot(outcomes: list, strategy: str, path: Path) -> None:
 
 
 class _Progress:
-    """One line on stderr, rewritten in place on a terminal, every 10% otherwise."""
+    """One line on stderr, rewritten in place on a terminal, every 10% otherwise.
 
-    def __init__(self) -> None:
+    ``heading`` comes with the first report, once the simulator and the daemon are up: a bad model
+    or config fails before it, as its one error line.
+    """
+
+    def __init__(self, heading: str) -> None:
+        self._heading: str | None = heading
         self._shown = -1
         self._tty = sys.stderr.isatty()
 
     def __call__(self, done: int, total: int, outcomes: list) -> None:
+        if self._heading is not None:
+            print(self._heading, file=sys.stderr)
+            self._heading = None
         if done == self._shown:
             return
         step = max(1, total // 10)
@@ -264,14 +272,17 @@ def run(args: argparse.Namespace) -> int:
         config = config.with_overrides(sim={"seed": args.seed})
     if args.strategy == "learned":
         config = config.with_overrides(arm={"strategy": "learned"})
-    scenarios = Path(args.scenarios) if args.scenarios else config.resolve_path(config.sim.scenarios)
     arm, sim = config.arm, config.sim
     if (arm.restitution, arm.friction) != (sim.racket_restitution, sim.racket_friction):
         print(f"note: pi_PM's impact model (arm.restitution {arm.restitution}, arm.friction {arm.friction}) differs from the "
               f"simulator's strings (sim.racket_restitution {sim.racket_restitution}, sim.racket_friction {sim.racket_friction})",
               file=sys.stderr)
-    print(f"bench serve: strategy {args.strategy}, {args.trials} trials of every scenario in {scenarios}", file=sys.stderr)
-    result = run_serves(config, scenarios, args.trials, park=args.strategy == "none", progress=_Progress())
+    from sim_backend.scenarios import load_scenarios
+
+    scenarios_path = Path(args.scenarios) if args.scenarios else config.resolve_path(config.sim.scenarios)
+    scenarios = load_scenarios(scenarios_path)
+    heading = f"bench serve: strategy {args.strategy}, {args.trials} trials of every scenario in {scenarios_path}"
+    result = run_serves(config, scenarios, args.trials, park=args.strategy == "none", progress=_Progress(heading))
     outcomes = result.outcomes
     _, hit_rate, success_rate = _rates(outcomes)
     print(_table(outcomes, args.strategy))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import re
 
-from hamletd.cli.common import add_config_argument, positive_float
+from hamletd.cli.common import add_config_argument, output_file, positive_float
 
 
 def board_size(text: str) -> tuple[int, int]:
@@ -33,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     stereo.add_argument("--right", required=True, metavar="GLOB", help="right camera images, paired in sorted order")
     stereo.add_argument("--board", required=True, type=board_size, metavar="COLSxROWS", help="inner corners, e.g. 9x6")
     stereo.add_argument("--square", required=True, type=positive_float, metavar="M", help="square size in metres")
-    stereo.add_argument("--out", required=True, metavar="FILE", help="rig file to write (TOML)")
+    stereo.add_argument("--out", type=output_file, required=True, metavar="FILE", help="rig file to write (TOML)")
     add_config_argument(stereo)
     stereo.set_defaults(handler=run_stereo)
 
@@ -49,7 +49,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     court.add_argument("--rig", metavar="FILE", help="stereo rig file (default: [cameras] calibration)")
     court.add_argument("--points", metavar="POINTS.csv", help="image positions of court points")
-    court.add_argument("--out", metavar="FILE", help="where to write the registered rig (default: --rig, in place)")
+    court.add_argument("--out", type=output_file, metavar="FILE", help="where to write the registered rig (default: --rig, in place)")
     court.add_argument("--list-points", action="store_true", help="print the named court points and their world coordinates")
     add_config_argument(court)
     court.set_defaults(handler=run_court)

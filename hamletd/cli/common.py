@@ -101,5 +101,15 @@ def positive_float(text: str) -> float:
     return value
 
 
+def output_file(text: str) -> str:
+    """A file to write: its folder must exist, so a typo fails at once, not after a long run."""
+    from pathlib import Path
+
+    folder = Path(text).expanduser().parent
+    if not folder.is_dir():
+        raise argparse.ArgumentTypeError(f"no such folder: {folder}")
+    return text
+
+
 def fail_input(message: str) -> NoReturn:
     raise InputError(message)

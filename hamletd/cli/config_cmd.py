@@ -35,6 +35,7 @@ def _check_referenced_files(config, label: str) -> None:
     from calibration.rig_file import load_rig
     from hamletd.errors import ConfigError
     from hamletd.robot_model import arm_limits
+    from sim_backend.scenarios import load_scenarios
 
     rig_path = config.resolve_path(config.cameras.calibration)
     if not rig_path.is_file():
@@ -44,6 +45,10 @@ def _check_referenced_files(config, label: str) -> None:
     if not urdf.is_file():
         raise ConfigError(f"{label}: arm.urdf: no such file: {urdf}")
     arm_limits(urdf)
+    scenarios = config.resolve_path(config.sim.scenarios)
+    if not scenarios.is_file():
+        raise ConfigError(f"{label}: sim.scenarios: no such file: {scenarios}")
+    load_scenarios(scenarios)
     if config.arm.strategy == "learned":  # the model is loaded (and its shapes checked) only then
         from hamletd.control.policy_runtime import ArmPolicyRuntime
 

@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from hamletd.cli.common import add_config_argument, positive_float
+from hamletd.cli.common import add_config_argument, output_file, positive_float
 
 CONFIRM_FLAG = "--yes-i-am-clear"
 
@@ -25,7 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     scan = dsub.add_parser("scan", help="list the configured motors that answer, with their state")
     _bus_arguments(scan)
     scan.add_argument("--timeout", type=positive_float, default=1.0, metavar="S", help="listen this long at most (default 1 s)")
-    scan.add_argument("--json", metavar="FILE", help="write the SPEC JSON here")
+    scan.add_argument("--json", type=output_file, metavar="FILE", help="write the SPEC JSON here")
     add_config_argument(scan)
     scan.set_defaults(handler=run_scan)
 

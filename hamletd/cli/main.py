@@ -12,7 +12,7 @@ import logging
 import sys
 
 from hamletd import __version__
-from hamletd.cli.common import OneLineParser, add_config_argument, non_negative_int, positive_float
+from hamletd.cli.common import OneLineParser, add_config_argument, non_negative_int, output_file, positive_float
 from hamletd.errors import HamletError, InputError
 
 SUBCOMMANDS = ("config", "bench", "predict", "replay", "plot", "calibrate", "drivers")
@@ -33,7 +33,7 @@ def build_parser() -> OneLineParser:
     daemon = parser.add_argument_group("daemon")
     daemon.add_argument("--sim", action="store_true", help="run on the pybullet fake-hardware backend")
     daemon.add_argument("--duration", type=positive_float, metavar="S", help="stop after S seconds of the daemon clock")
-    daemon.add_argument("--log", metavar="FILE.mcap", help="MCAP run log (default: [logging] mcap_dir)")
+    daemon.add_argument("--log", type=output_file, metavar="FILE.mcap", help="MCAP run log (default: [logging] mcap_dir)")
     daemon.add_argument("--realtime", action="store_true", help="--sim: pace the simulated clock at real time")
     daemon.add_argument("--seed", type=non_negative_int, metavar="N", help="--sim: random seed (default: [sim] seed)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)

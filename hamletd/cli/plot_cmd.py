@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hamletd.cli.common import add_config_argument
+from hamletd.cli.common import add_config_argument, output_file
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plot", help="PNG of a run log: observations, predictions, hit points, chassis path")
     p.add_argument("file", metavar="FILE.mcap", help="run log (the daemon's --log, or replay --out)")
-    p.add_argument("--out", metavar="PNG", help="image to write (default: FILE with .png)")
+    p.add_argument("--out", type=output_file, metavar="PNG", help="image to write (default: FILE with .png)")
     add_config_argument(p)
     p.set_defaults(handler=run)
 

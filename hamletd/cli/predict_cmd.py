@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from hamletd.cli.common import add_config_argument, positive_float
+from hamletd.cli.common import add_config_argument, output_file, positive_float
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -18,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--in", dest="input", required=True, metavar="OBS.csv", help="observations")
     p.add_argument("--hit-height", type=positive_float, metavar="M", help="hit height (default: [planner] H_b)")
-    p.add_argument("--json", metavar="FILE", help="also write the predictions as JSON")
+    p.add_argument("--json", type=output_file, metavar="FILE", help="also write the predictions as JSON")
     add_config_argument(p)
     p.set_defaults(handler=run)
 

@@ -9,11 +9,14 @@ from __future__ import annotations
 import argparse
 import sys
 
+from hamletd.cli.common import output_file
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="re-run estimation, prediction, planning and the arm strategy on a logged run")
     p.add_argument("file", metavar="FILE.mcap", help="run log written by the daemon (--log) or by replay --out")
     p.add_argument("--check", action="store_true", help="exit 1 naming the first recomputed output that differs from the log")
-    p.add_argument("--out", metavar="FILE.mcap", help="write the recomputed run (viewable side by side with the original)")
+    p.add_argument("--out", type=output_file, metavar="FILE.mcap", help="write the recomputed run (viewable side by side with the original)")
     p.add_argument("--config", metavar="PATH", default=argparse.SUPPRESS,
                    help="replay with this config instead of the one logged in FILE (e.g. to try new gains)")
     p.set_defaults(handler=run)

@@ -220,6 +220,16 @@ class DriversConfig(Section):
     chassis: ChassisDriverConfig = Field(default_factory=ChassisDriverConfig)
     capture: CaptureConfig = Field(default_factory=CaptureConfig)
 
+    @field_validator("interface")
+    @classmethod
+    def _known_interface(cls, name: str) -> str:
+        import can  # its registry of interfaces (plugins included), not a list of our own
+
+        if name not in can.VALID_INTERFACES:
+            known = ", ".join(sorted(can.VALID_INTERFACES))
+            raise PydanticCustomError("can_interface", "not a python-can interface (one of {known})", {"known": known})
+        return name
+
     @model_validator(mode="after")
     def _shared_bus_ids(self) -> "DriversConfig":
         if self.arm_channel != self.chassis_channel:
