@@ -146,7 +146,7 @@ def test_foxglove_scene_follows_the_well_known_schemas(tmp_path: Path) -> None:
             seen[m.topic] = seen.get(m.topic, 0) + 1
     assert seen["scene/court"] == seen["scene/robot"] == seen["scene/racket"] == 1
     # 30 ticks at 200 Hz with the moving entities at scene_motion_hz = 30: t = 0, 35, 70, 105, 140 ms.
-    assert seen["scene/ball"] == 5 and seen["tf"] == 5
+    assert seen["scene/ball"] == 5 and seen["tf"] == seen["tf/chassis"] == 5
     # 30 ticks at 200 Hz = 150 ms: the path is redrawn at 10 Hz, so twice.
     assert seen["scene/prediction"] == 2
 
@@ -160,7 +160,9 @@ def test_frame_transforms_chain_world_chassis_racket_by_forward_kinematics(tmp_p
     with TelemetryHub(_config(), clock, log_path=path) as hub:
         hub.publish("state/robot", RobotStateMsg(0, -3.0, 1.0, 0.5, 0, 0, 0, q, np.zeros(5), "run", False, None))
     (tf,) = [m.json() for m in RunLog(path).messages({"tf"})]
+    (pose,) = [m for m in RunLog(path).messages({"tf/chassis"})]
     world_chassis, chassis_racket = tf["transforms"]
+    assert pose.schema_name == "foxglove.FrameTransform" and pose.json() == world_chassis
     assert (world_chassis["parent_frame_id"], world_chassis["child_frame_id"]) == ("world", "chassis")
     assert world_chassis["rotation"]["z"] == pytest.approx(np.sin(0.25)) and world_chassis["translation"]["x"] == -3.0
     assert (chassis_racket["parent_frame_id"], chassis_racket["child_frame_id"]) == ("chassis", "racket_face")

@@ -9,6 +9,8 @@ Topics (all in the fixed frame ``world``, SPEC's court frame):
 * ``scene/racket`` foxglove.SceneUpdate: racket head, frame-locked to ``racket_face``.
 * ``tf``           foxglove.FrameTransforms: world -> chassis (from state/robot's pose) ->
   racket_face (forward kinematics of state/robot's joint angles, hamletd.control.kinematics).
+* ``tf/chassis``   foxglove.FrameTransform: world -> chassis alone, the robot's pose for tools
+  (and plots) that read one transform a message.
 
 Built in the telemetry writer process from the messages' JSON objects, so it costs the loops
 nothing. The predicted path is drawn at most ``scene_hz`` times a second per flight (plus whenever
@@ -28,7 +30,7 @@ from hamletd import court
 from hamletd.robot_model import RACKET_FACE_LINK, RACKET_HEAD_SEMI_AXES
 from hamletd.clock import NS_PER_S, seconds_to_ns
 from hamletd.telemetry.flight_path import sample_flight
-from hamletd.telemetry.foxglove_schemas import FRAME_TRANSFORMS, SCENE_UPDATE
+from hamletd.telemetry.foxglove_schemas import FRAME_TRANSFORM, FRAME_TRANSFORMS, SCENE_UPDATE
 
 WORLD = "world"
 CHASSIS = "chassis"
@@ -234,7 +236,9 @@ class SceneBuilder:
         x, y, alpha = chassis.get("x"), chassis.get("y"), chassis.get("alpha")
         if x is None or y is None or alpha is None:
             return
-        transforms = [_transform(t_ns, WORLD, CHASSIS, (x, y, 0.0), _pose(yaw=float(alpha))["orientation"])]
+        pose = _transform(t_ns, WORLD, CHASSIS, (x, y, 0.0), _pose(yaw=float(alpha))["orientation"])
+        yield "tf/chassis", FRAME_TRANSFORM, pose
+        transforms = [pose]
         q = (msg.get("joints") or {}).get("q")
         if self._racket_fk is not None and q is not None and None not in q:
             p, rot = self._racket_fk(np.asarray(q, dtype=float))

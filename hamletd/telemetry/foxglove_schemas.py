@@ -1,7 +1,7 @@
 """JSON schemas of the Foxglove well-known messages hamletd logs, under their exact names.
 
 Foxglove recognises a channel by its schema name (``foxglove.SceneUpdate``,
-``foxglove.FrameTransforms``) and encoding (``jsonschema``); the schema text below follows the
+``foxglove.FrameTransform``, ``foxglove.FrameTransforms``) and encoding (``jsonschema``); the schema text below follows the
 published field names and types (https://docs.foxglove.dev/docs/visualization/message-schemas),
 limited to the primitives hamletd draws.
 """
@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 
 SCENE_UPDATE = "foxglove.SceneUpdate"
+FRAME_TRANSFORM = "foxglove.FrameTransform"
 FRAME_TRANSFORMS = "foxglove.FrameTransforms"
 
 
@@ -84,7 +85,7 @@ _DELETION = _obj(
     {"timestamp": _TIME, "type": {"title": "foxglove.SceneEntityDeletionType", "oneOf": [{"title": "MATCHING_ID", "const": 0}, {"title": "ALL", "const": 1}]}, "id": _STR},
 )
 _FRAME_TRANSFORM = _obj(
-    "foxglove.FrameTransform",
+    FRAME_TRANSFORM,
     {"timestamp": _TIME, "parent_frame_id": _STR, "child_frame_id": _STR, "translation": _VECTOR3, "rotation": _QUATERNION},
 )
 
@@ -92,6 +93,7 @@ SCHEMAS: dict[str, bytes] = {
     SCENE_UPDATE: json.dumps(
         _obj(SCENE_UPDATE, {"deletions": _array(_DELETION), "entities": _array(_ENTITY)})
     ).encode(),
+    FRAME_TRANSFORM: json.dumps(_FRAME_TRANSFORM).encode(),
     FRAME_TRANSFORMS: json.dumps(_obj(FRAME_TRANSFORMS, {"transforms": _array(_FRAME_TRANSFORM)})).encode(),
 }
 
