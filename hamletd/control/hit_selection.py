@@ -132,8 +132,10 @@ def _nearest_to_racket(prediction: FlightPrediction, t_ns: int, racket: np.ndarr
         curvature = dist2[i - 1] - 2.0 * dist2[i] + dist2[i + 1]
         if curvature > 0.0:
             frac = float(np.clip(0.5 * (dist2[i - 1] - dist2[i + 1]) / curvature, -0.5, 0.5))
-    j = i + 1 if frac >= 0.0 else i - 1
-    state = states[i] + abs(frac) * (states[j] - states[i])
+    state = states[i]
+    if frac != 0.0:  # the vertex lies between i and a neighbour; at either end of the samples it cannot
+        j = i + 1 if frac > 0.0 else i - 1
+        state = state + abs(frac) * (states[j] - state)
     return HitTarget(
         flight_id=prediction.flight_id,
         t_h_ns=int(times[i]) + int(round(frac * _SAMPLE_DT * NS_PER_S)),
