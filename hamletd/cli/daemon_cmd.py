@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     if args.realtime and not sim:
         log.info("--realtime only matters for the simulator; the robot always runs on real time")
 
-    apply_process_tuning(config.loops)
+    apply_process_tuning(config.loops, real_clock=not sim or args.realtime)
     notifier = Notifier()
     backend = build_backend(config.drivers.backend, config, realtime=args.realtime)
     session = SimSession(config, backend.world, endless=args.duration is not None) if sim else None

@@ -13,7 +13,9 @@ class LoopsConfig(Section):
     chassis_hz: float = Field(100.0, gt=0, le=2000, description="chassis low-level controller, state/robot")
     diagnostics_hz: float = Field(1.0, gt=0, le=100, description="diag/loops")
     spin_us: int = Field(1100, ge=0, le=10000, description="busy-wait tail before each deadline (real clock)")
-    realtime_priority: int = Field(0, ge=0, le=99, description="SCHED_FIFO priority; 0 keeps the default policy")
+    realtime_priority: int = Field(
+        50, ge=0, le=99, description="SCHED_FIFO priority on the real clock (needs CAP_SYS_NICE); 0 keeps the default policy"
+    )
     cpu_affinity: list[int] = Field(default_factory=list, description="cores to pin the daemon to; empty: all")
     gil_switch_interval_us: int = Field(
         200, ge=10, le=5000, description="how soon a helper thread (CAN notifier, command reader) must hand the GIL back to the loops"
