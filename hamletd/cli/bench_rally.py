@@ -129,12 +129,14 @@ def _plot(results: list[list[bool]], path: Path) -> None:
         for ok in returned:
             streak = streak + 1 if ok else 0
             heights.append(streak)
-        colors = ["tab:green" if ok else "tab:red" for ok in returned]
-        ax.bar(range(1, len(returned) + 1), heights, color=colors, width=0.9)
+        ax.bar(range(1, len(returned) + 1), heights, color="tab:green", width=0.9)
+        # A failed return ends the rally at 0: a bar of its height would not show.
+        failed = [k + 1 for k, ok in enumerate(returned) if not ok]
+        ax.plot(failed, [0] * len(failed), "v", color="tab:red", markersize=6, clip_on=False)
         rate = sum(returned) / max(len(returned), 1)
         ax.set_title(f"set {i + 1}: return success rate {rate:.3f}, longest rally {longest_rally(returned)}", fontsize=9)
         ax.set_ylabel("rally")
-    axes[-1, 0].set_xlabel("round (opponent shot); red: the return failed")
+    axes[-1, 0].set_xlabel("round (opponent shot); red marker: the return failed")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
