@@ -3,7 +3,7 @@
 Outputs are matched per topic in order, the n-th recomputed with the n-th logged, which must be
 logged within the tick (from its release to one loop period later: on the robot's clock a
 message is logged a little after the release its ``t_ns`` names). Not compared: the inputs (raw/*), what the telemetry
-hub derives itself (scene/*, tf), and diag/* (machine timing, different on every run). A topic
+hub derives itself (scene/*, tf, tf/*), and diag/* (machine timing, different on every run). A topic
 the replay never publishes (sim-only ones) is listed, not failed. In a truncated log the last
 logged tick may be cut in the middle, so nothing from that tick on is compared.
 """
@@ -17,7 +17,7 @@ from typing import Any, Iterator
 from hamletd.clock import ns_to_seconds
 from hamletd.telemetry.mcap_read import LoggedMessage, RunLog
 
-NOT_COMPARED_PREFIXES = ("raw/", "scene/", "diag/")
+NOT_COMPARED_PREFIXES = ("raw/", "scene/", "diag/", "tf/")
 NOT_COMPARED_TOPICS = {"tf"}
 # Messages of a topic not recomputed (yet) are kept this long behind the replay, then only counted.
 UNMATCHED_WINDOW_NS = 5_000_000_000
