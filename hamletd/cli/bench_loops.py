@@ -4,8 +4,8 @@ Runs the whole daemon (perception, control, chassis, diagnostics, telemetry) aga
 hardware (the simulator paced at real time, serving-machine shuttles in flight so every stage has
 work), then again with the other core kept busy by a spinning process. Reports per loop (SPEC):
 wake lateness and compute time (p50, p99, max), deadline misses, ticks; also start lateness (wake
-lateness plus the loops run before it on the same tick); and the daemon's CPU use (the telemetry
-writer process not included).
+lateness plus the loops run before it on the same tick); and the CPU use of the daemon and of its
+telemetry writer process.
 """
 
 from __future__ import annotations
@@ -38,6 +38,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _cpu_seconds() -> float:
     ru = resource.getrusage(resource.RUSAGE_SELF)
     return ru.ru_utime + ru.ru_stime
+
+
+def _process_cpu_seconds(pid: int | None) -> float:
+    """utime + stime of another live process (the telemetry writer), 0 when unknown."""
+    if pid is None:
+        return 0.0
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # stat fields 14, 15
 
 
 def _start_hog(loops_cores: list[int]) -> subprocess.Popen:
@@ -73,12 +85,14 @@ def measure(config, duration_s: float, busy: bool) -> dict:
                                   extra_loops=session.loops())
             session.attach(daemon)
             backend.open()
-            cpu0, wall = _cpu_seconds(), WallTimer()
+            writer = telemetry.writer_pid
+            cpu0, writer0, wall = _cpu_seconds(), _process_cpu_seconds(writer), WallTimer()
             try:
                 daemon.run(seconds_to_ns(duration_s))
             finally:
                 backend.close()
             cpu = _cpu_seconds() - cpu0
+            writer_cpu = _process_cpu_seconds(writer) - writer0
             elapsed = wall.elapsed_s()
     finally:
         if hog is not None:
@@ -89,13 +103,15 @@ def measure(config, duration_s: float, busy: bool) -> dict:
         "condition": "other core busy" if busy else "other core idle",
         "duration_s": duration_s,
         "cpu_percent_of_one_core": 100.0 * cpu / elapsed if elapsed > 0 else 0.0,
+        "writer_cpu_percent_of_one_core": 100.0 * writer_cpu / elapsed if elapsed > 0 else 0.0,
         "serves": len(session.outcomes),
         "loops": loops,
     }
 
 
 def _print_table(result: dict) -> None:
-    print(f"\n{result['condition']}: {result['duration_s']:.0f} s, daemon CPU {result['cpu_percent_of_one_core']:.0f}% of one core, "
+    print(f"\n{result['condition']}: {result['duration_s']:.0f} s, daemon CPU {result['cpu_percent_of_one_core']:.0f}% of one core "
+          f"(+ telemetry writer {result['writer_cpu_percent_of_one_core']:.0f}%), "
           f"{result['serves']} serves")
     print(f"{'loop':<12}{'Hz':>6}{'wake p50':>10}{'p99':>8}{'max':>9}{'start p99':>11}{'compute p50':>13}{'p99':>8}{'max':>9}"
           f"{'misses':>8}{'ticks':>8}")
