@@ -266,6 +266,7 @@ class _Progress:
 
 def run(args: argparse.Namespace) -> int:
     from hamletd.cli.common import load_config_from_args
+    from sim_backend.scenarios import load_scenarios
 
     config = load_config_from_args(args).with_overrides(drivers={"backend": "sim"})
     if args.seed is not None:
@@ -277,8 +278,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"note: pi_PM's impact model (arm.restitution {arm.restitution}, arm.friction {arm.friction}) differs from the "
               f"simulator's strings (sim.racket_restitution {sim.racket_restitution}, sim.racket_friction {sim.racket_friction})",
               file=sys.stderr)
-    from sim_backend.scenarios import load_scenarios
-
     scenarios_path = Path(args.scenarios) if args.scenarios else config.resolve_path(config.sim.scenarios)
     scenarios = load_scenarios(scenarios_path)
     heading = f"bench serve: strategy {args.strategy}, {args.trials} trials of every scenario in {scenarios_path}"

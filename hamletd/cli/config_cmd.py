@@ -33,27 +33,27 @@ def run_check(args: argparse.Namespace) -> int:
 def _check_referenced_files(config, label: str) -> None:
     """Files the config names must exist and parse, so a typo is caught before the robot starts."""
     from calibration.rig_file import load_rig
-    from hamletd.errors import ConfigError
     from hamletd.robot_model import arm_limits
     from sim_backend.scenarios import load_scenarios
 
-    rig_path = config.resolve_path(config.cameras.calibration)
-    if not rig_path.is_file():
-        raise ConfigError(f"{label}: cameras.calibration: no such file: {rig_path}")
-    load_rig(rig_path)
-    urdf = config.resolve_path(config.arm.urdf)
-    if not urdf.is_file():
-        raise ConfigError(f"{label}: arm.urdf: no such file: {urdf}")
-    arm_limits(urdf)
-    scenarios = config.resolve_path(config.sim.scenarios)
-    if not scenarios.is_file():
-        raise ConfigError(f"{label}: sim.scenarios: no such file: {scenarios}")
-    load_scenarios(scenarios)
+    load_rig(_named_file(config, label, "cameras.calibration", config.cameras.calibration))
+    arm_limits(_named_file(config, label, "arm.urdf", config.arm.urdf))
+    load_scenarios(_named_file(config, label, "sim.scenarios", config.sim.scenarios))
     if config.arm.strategy == "learned":  # the model is loaded (and its shapes checked) only then
         from hamletd.control.policy_runtime import ArmPolicyRuntime
 
         pc = config.policy
-        ArmPolicyRuntime(config.resolve_path(pc.model), pc.history, pc.intra_op_threads, warmup_runs=1)
+        ArmPolicyRuntime(_named_file(config, label, "policy.model", pc.model), pc.history, pc.intra_op_threads, warmup_runs=1)
+
+
+def _named_file(config, label: str, field: str, value: str):
+    """The resolved path of a file the config names at ``field``; ConfigError naming it if missing."""
+    from hamletd.errors import ConfigError
+
+    path = config.resolve_path(value)
+    if not path.is_file():
+        raise ConfigError(f"{label}: {field}: no such file: {path}")
+    return path
 
 
 def run_show(args: argparse.Namespace) -> int:
