@@ -26,6 +26,7 @@ from typing import Any, Callable
 
 import numpy as np
 import torch
+from torchrl.modules import IndependentNormal
 
 from hamletd.config import HamletConfig
 from hamletd.control.kinematics import ArmKinematics
@@ -216,8 +217,8 @@ class Trainer:
             pool.close()
         return self._finish(evaluation)
 
-    def _collect(self, pool: _Workers, per_env: int, teacher_share: float) -> tuple[list[dict], list[dict]]:
-        results = pool.collect(self.agent.state_dict(), per_env, teacher_share)
+    def _collect(self, pool: _Workers, per_env: int, teacher_share: float, deterministic: bool = False) -> tuple[list[dict], list[dict]]:
+        results = pool.collect(self.agent.state_dict(), per_env, teacher_share, deterministic)
         rollouts = [r["rollout"] for r in results]
         episodes = [e for r in results for e in r["episodes"]]
         for r in rollouts:
@@ -248,7 +249,9 @@ class Trainer:
     def _il_iteration(self, pool: _Workers, per_env: int) -> dict[str, Any]:
         il = self.tc.il
         beta = il.beta_start * il.beta_decay ** self.state.iteration
-        rollouts, episodes = self._collect(pool, per_env, beta)
+        # DAgger wants the states the deployed student reaches: its mean action, not the learned spread's
+        # samples (that spread grows to the imitation error and would mostly add jerk).
+        rollouts, episodes = self._collect(pool, per_env, beta, deterministic=il.student_mean_action)
         obs = np.concatenate([r["obs"][r["label_valid"]] for r in rollouts])
         act = np.concatenate([r["teacher_action"][r["label_valid"]] for r in rollouts])
         s = self.state
@@ -289,6 +292,11 @@ class Trainer:
         self.state.phase_steps = 0
         if not self.tc.il.train_critic:
             self.agent.reset_critic(self.seed + 1)  # without the warm-up the critic starts from scratch
+        if self.tc.rl.log_std_start is not None:
+            # The spread J_SUP learned matches the imitation error (a quarter of the speed limit); as
+            # PPO's exploration that much white noise per tick buries the sparse rewards in jerk.
+            with torch.no_grad():
+                self.agent.head.log_std.fill_(self.tc.rl.log_std_start)
 
     def _rl_iteration(self, pool: _Workers, per_env: int) -> dict[str, Any]:
         rl = self.tc.rl
@@ -301,10 +309,17 @@ class Trainer:
         flat = flat[~flat["teacher_drove"]]
         sums: dict[str, float] = {"loss_objective": 0.0, "loss_critic": 0.0, "j_sup": 0.0, "clip_fraction": 0.0, "kl_approx": 0.0}
         batches = 0
+        stopped_early = False
         for idx in self._minibatches(flat.shape[0], rl.minibatch, rl.epochs):
             mb = flat[idx]
             losses = self.ppo(mb)
-            sup = j_sup(self.agent.distribution(mb[OBS]), mb["teacher_action"], mb["label_valid"])
+            if rl.target_kl is not None and losses["kl_approx"].item() > 1.5 * rl.target_kl:
+                stopped_early = True
+                break
+            # In RL, J_SUP pulls the mean toward pi^_PM; the spread stays PPO's (J_SUP's gradient on it
+            # would drive it back to the imitation error, i.e. to jerky exploration).
+            loc, scale = self.agent.head(mb[OBS])
+            sup = j_sup(IndependentNormal(loc, scale.detach()), mb["teacher_action"], mb["label_valid"])
             loss = losses["loss_objective"] + losses["loss_critic"] - lam * sup
             if "loss_entropy" in losses.keys():
                 loss = loss + losses["loss_entropy"]
@@ -318,7 +333,8 @@ class Trainer:
             batches += 1
         metrics = _episode_metrics(episodes)
         metrics.update({k: v / max(batches, 1) for k, v in sums.items()})
-        metrics.update(teacher_share=0.0, **{"lambda": lam}, log_std=self.agent.head.log_std.mean().item())
+        metrics.update(teacher_share=0.0, **{"lambda": lam}, log_std=self.agent.head.log_std.mean().item(),
+                       ppo_minibatches=batches, kl_stopped=stopped_early)
         return metrics
 
     def _record(self, metrics: dict[str, Any], tb) -> None:

@@ -60,6 +60,8 @@ class ILSection(_Section):
     lr: float = Field(1e-3, gt=0.0)
     train_critic: bool = Field(True, description="warm V_phi up by L_BL during IL (the paper); off: the critic ablations")
     buffer_max: int = Field(300_000, ge=1000, description="DAgger's aggregated samples kept (the oldest dropped)")
+    student_mean_action: bool = Field(True, description="the student's DAgger episodes run its mean action, as deployed "
+                                      "(off: sampled, so the learned spread's noise shapes the states visited)")
 
 
 class RLSection(_Section):
@@ -77,6 +79,10 @@ class RLSection(_Section):
     lambda_start: float = Field(1.0, ge=0.0, description="weight of J_SUP at the start of RL")
     lambda_end: float = Field(0.1, ge=0.0)
     lambda_schedule: Literal["constant", "linear", "exponential"] = "exponential"
+    log_std_start: float | None = Field(None, ge=-7.0, le=1.0, description="exploration spread at the start of RL, in units "
+                                        "of each joint's velocity limit (none: the spread J_SUP learned)")
+    target_kl: float | None = Field(None, gt=0.0, description="an iteration's epochs stop once a minibatch's approximate KL "
+                                    "exceeds 1.5 x this (stable-baselines3's rule; none: all epochs)")
 
     @model_validator(mode="after")
     def _schedule(self) -> "RLSection":
