@@ -81,3 +81,19 @@ def test_bench_serve_runs_the_teacher(tmp_path):
                  "--preset", "ideal", "--seed", "3", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["strategy"] == "teacher" and doc["hit_rate"] == 1.0
+
+
+def test_the_upper_bound_teacher_plans_the_chassis_on_the_plant_the_robot_has():
+    from hamletd.wiring.serve_bench import upper_bound_teacher
+
+    for preset, profile in (("hall", "hamlet"), ("hall", "tri"), ("ideal", "hamlet")):
+        config = HamletConfig().with_overrides(sim={"preset": preset}, chassis={"profile": profile})
+        privileged, factory = upper_bound_teacher(config)
+        chassis = config.chassis.active
+        plant = chassis.plant_max_accel_mps2 * config.sim.chassis_plant_accel_factor
+        assert privileged.chassis.active.planner_max_accel_mps2 == min(plant, chassis.planner_max_accel_mps2)
+        # the robot's own planner keeps the profile's assumption
+        assert config.chassis.active.planner_max_accel_mps2 == chassis.planner_max_accel_mps2
+        assert privileged.sim == config.sim and privileged.arm == config.arm
+    hall = HamletConfig().with_overrides(sim={"preset": "hall"})
+    assert upper_bound_teacher(hall)[0].chassis.active.planner_max_accel_mps2 < hall.chassis.active.planner_max_accel_mps2

@@ -118,7 +118,9 @@ def run(args: argparse.Namespace) -> int:
     scenarios_path = Path(args.scenarios) if args.scenarios else config.resolve_path(config.sim.scenarios)
     scenarios = load_scenarios(scenarios_path)
     heading = f"bench serve: strategy {args.strategy}, {args.trials} trials of every scenario in {scenarios_path}"
-    teacher = upper_bound_teacher(config) if args.strategy == "teacher" else None
+    teacher = None
+    if args.strategy == "teacher":
+        config, teacher = upper_bound_teacher(config)
     result = run_serves(config, scenarios, args.trials, park=args.strategy == "none", progress=_Progress(heading),
                         teacher_factory=teacher)
     outcomes = result.outcomes

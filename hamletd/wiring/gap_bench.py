@@ -65,7 +65,9 @@ def run_gap(
     for world, knobs, cfg in gap_worlds(config, sources, mode):
         if strategy == "learned":
             cfg = cfg.with_overrides(arm={"strategy": "learned"})
-        factory = upper_bound_teacher(cfg) if strategy == "teacher" else None
+        factory = None
+        if strategy == "teacher":
+            cfg, factory = upper_bound_teacher(cfg)
         run: ServeRun = run_serves(cfg, scenarios, trials, park=False,
                                    progress=lambda done, total, outcomes, w=world: progress(w, done, total, outcomes),
                                    teacher_factory=factory)

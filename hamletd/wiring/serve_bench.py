@@ -95,9 +95,16 @@ def rates_by_shot(outcomes: list) -> dict[str, ShotRates]:
     return {shot: ShotRates.of(group) for shot in SHOT_TYPES if (group := [o for o in outcomes if o.shot_type == shot])}
 
 
-def upper_bound_teacher(config: HamletConfig) -> Callable[[TruthSource], PrivilegedTeacher]:
-    """pi^_PM as `--strategy teacher` runs it: the chassis too on the true flight and pose."""
-    return lambda truth: PrivilegedTeacher(truth, config.planner.H_b, plans_chassis=True)
+def upper_bound_teacher(config: HamletConfig) -> tuple[HamletConfig, Callable[[TruthSource], PrivilegedTeacher]]:
+    """pi^_PM as `--strategy teacher` runs it: the chassis too on the true flight and pose, and
+    planned on the chassis plant's true acceleration limit (the robot's planner assumes the
+    profile's, which the hall plant falls short of): the config to run it with and its factory."""
+    profile = config.chassis.active
+    plant_accel = profile.plant_max_accel_mps2 * config.sim.chassis_plant_accel_factor
+    profiles = dict(config.chassis.profiles)
+    profiles[config.chassis.profile] = profile.model_copy(update={"planner_max_accel_mps2": min(plant_accel, profile.planner_max_accel_mps2)})
+    privileged = config.with_overrides(chassis={"profiles": profiles})
+    return privileged, lambda truth: PrivilegedTeacher(truth, privileged.planner.H_b, plans_chassis=True)
 
 
 def run_serves(
