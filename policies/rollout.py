@@ -8,6 +8,7 @@ keeps its state), so a rollout's last step is "truncated" only where it cut an e
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -124,6 +125,19 @@ def remote_workers(count: int, address: str | None, args: tuple) -> list:
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=count, include_dashboard=False, log_to_driver=False, configure_logging=False)
-    actor = ray.remote(num_cpus=1)(RolloutWorker)
+    actor = ray.remote(num_cpus=1)(_NicedRolloutWorker)
     config, flights, env_options, agent_options, envs, seed = args
-    return [actor.remote(config, flights, env_options, agent_options, envs, seed + i) for i in range(count)]
+    niceness = os.getpriority(os.PRIO_PROCESS, 0)
+    return [actor.remote(niceness, config, flights, env_options, agent_options, envs, seed + i) for i in range(count)]
+
+
+class _NicedRolloutWorker(RolloutWorker):
+    """A Ray actor at the driver's niceness: Ray lowers its workers' priority (nice 19 here), where any other
+    process on the machine (a bench, a build) would take their cores and stall the training."""
+
+    def __init__(self, niceness: int, *args) -> None:
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, niceness)
+        except OSError:  # raising the priority back needs CAP_SYS_NICE: keep Ray's
+            pass
+        super().__init__(*args)
