@@ -48,8 +48,9 @@ class PrivilegedTeacher:
     true robot state for the arm's plan and swing.
 
     ``plans_chassis``: the chassis too plans on the true flight and is steered on the true pose
-    (`bench serve --strategy teacher`, the upper bound); without it the chassis keeps the robot's
-    own F^_o and localisation, as the student's will (imitation labels).
+    (`bench serve --strategy teacher`, the upper bound, which also plans on the plant's true
+    acceleration limit: ``wiring.serve_bench.upper_bound_teacher``); without it the chassis keeps
+    the robot's own F^_o and localisation, as the student's will (imitation labels).
     """
 
     def __init__(self, truth: TruthSource, hit_height_m: float, plans_chassis: bool = False) -> None:
