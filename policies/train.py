@@ -7,7 +7,7 @@ rollouts, V_phi by L_BL on the discounted returns (the critic warm-up).
 Phase 2, RL (Q iterations): PPO (torchrl's ClipPPOLoss) with advantages = discounted return minus
 V_phi, maximising J_RL = J_PPO + lambda J_SUP (lambda on its schedule), V_phi kept on L_BL.
 
-DIR receives policy.onnx (the mean action; checked against torch within 1e-5 and loaded by the
+DIR receives policy.onnx (the mean action; checked against torch within 1e-5 (relative above 1 rad/s) and loaded by the
 runtime's ArmPolicyRuntime), metrics.jsonl (one object per iteration), TensorBoard scalars (tb/),
 curves.png, manifest.json and checkpoint.pt (every iteration; --resume continues from it).
 """
@@ -375,9 +375,11 @@ class Trainer:
         with torch.no_grad():
             expected = net(torch.as_tensor(obs)).numpy()
         got = np.stack([session.run(["qd"], {"obs": o})[0] for o in obs])
-        err = float(np.max(np.abs(got - expected)))
+        # Within 1e-5 absolute below 1 rad/s and relative above: the outputs reach the wrist's
+        # 40 rad/s, where float32 sums in another order already differ by a few 1e-5.
+        err = float(np.max(np.abs(got - expected) / np.maximum(1.0, np.abs(expected))))
         if not err <= ONNX_TOLERANCE:
-            raise RuntimeError(f"{path}: onnxruntime differs from torch by {err:.2e} (> {ONNX_TOLERANCE:g})")
+            raise RuntimeError(f"{path}: onnxruntime differs from torch by {err:.2e} (> {ONNX_TOLERANCE:g}, relative above 1 rad/s)")
         ArmPolicyRuntime(path, self.config.policy.history, warmup_runs=1)
         self.onnx_error = err
         return path
@@ -407,7 +409,7 @@ class Trainer:
             "wall_s": self.state.wall_s,
             "final_metrics": metrics[-1] if metrics else None,
             "test_evaluation": evaluation,
-            "onnx": {"path": path.name, "max_abs_error_vs_torch": self.onnx_error},
+            "onnx": {"path": path.name, "max_error_vs_torch": self.onnx_error, "error_measure": "absolute below 1 rad/s, relative above"},
             "launches": sorted(self.state.launches),
         }
         (self.out / "manifest.json").write_text(json.dumps(manifest, indent=1, default=str))
