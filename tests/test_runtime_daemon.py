@@ -98,3 +98,17 @@ def test_bench_loops_reports_the_spec_fields(tmp_path):
     perception = doc["loops"][0]
     assert perception["rate_hz"] == 200 and 390 <= perception["ticks"] <= 401  # 2 s at 200 Hz on the real clock
     assert "perception" in r.stdout and "worst p99 wake lateness" in r.stdout
+
+
+def test_bench_loops_reports_the_learned_policys_inference_in_the_control_loop(tmp_path):
+    config = tmp_path / "learned.toml"
+    config.write_text('[arm]\nstrategy = "learned"\n')
+    out = tmp_path / "loops.json"
+    r = hamletd("bench", "loops", "--duration", "4", "--conditions", "idle", "--config", str(config), "--json", str(out), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    import json
+
+    inference = json.loads(out.read_text())["conditions"][0]["policy_inference_us"]
+    assert inference["runs"] > 50  # a serve in flight: the policy ran every control tick of it
+    assert 0.0 < inference["p50"] <= inference["p99"] <= inference["max"]
+    assert "learned policy inference in the control loop" in r.stdout

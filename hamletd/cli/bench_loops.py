@@ -40,6 +40,10 @@ def _print_table(result: dict) -> None:
         w, c, st = s["wake_late_us"], s["compute_us"], s["start_late_us"]
         print(f"{s['name']:<12}{s['rate_hz']:>6.0f}{w['p50']:>10.1f}{w['p99']:>8.1f}{w['max']:>9.1f}{st['p99']:>11.1f}"
               f"{c['p50']:>13.1f}{c['p99']:>8.1f}{c['max']:>9.1f}{s['deadline_misses']:>8d}{s['ticks']:>8d}")
+    inference = result["policy_inference_us"]
+    if inference is not None:
+        print(f"learned policy inference in the control loop: {inference['runs']} runs, p50 {inference['p50']:.1f} us, "
+              f"p99 {inference['p99']:.1f} us, max {inference['max']:.1f} us")
     rt = [s for s in result["loops"] if s["rate_hz"] >= 100]
     worst = max(s["wake_late_us"]["p99"] for s in rt)
     misses = sum(s["deadline_misses"] for s in rt)

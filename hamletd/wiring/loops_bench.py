@@ -16,8 +16,11 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from drivers.registry import build_backend
 from hamletd.config import HamletConfig
+from hamletd.control.stage import ControlStage
 from hamletd.core.clock import WallTimer, seconds_to_ns
 from hamletd.telemetry.hub import TelemetryHub
 from hamletd.wiring.daemon import build_daemon
@@ -57,6 +60,14 @@ def _start_hog(loops_cores: list[int]) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL)
 
 
+def _inference_summary(control: ControlStage) -> dict | None:
+    """The learned policy's ONNX runs inside the control loop ([arm] strategy = "learned"), else None."""
+    if control.policy is None or not len(control.policy.latencies_ns):
+        return None
+    us = np.asarray(control.policy.latencies_ns, dtype=float) / 1e3
+    return {"runs": int(us.size), "p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
+
+
 def measure(config: HamletConfig, duration_s: float, busy: bool) -> dict:
     apply_process_tuning(config.loops)
     backend = build_backend("sim", config, realtime=True)
@@ -82,7 +93,9 @@ def measure(config: HamletConfig, duration_s: float, busy: bool) -> dict:
             hog.kill()
             hog.wait()
     loops = [loop.stats.summary() for loop in daemon.executive.loops]
+    control = next(stage for loop in daemon.executive.loops for stage in loop.stages if isinstance(stage, ControlStage))
     return {
+        "policy_inference_us": _inference_summary(control),
         "condition": "other core busy" if busy else "other core idle",
         "duration_s": duration_s,
         "cpu_percent_of_one_core": 100.0 * cpu / elapsed if elapsed > 0 else 0.0,
