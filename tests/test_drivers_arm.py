@@ -68,6 +68,18 @@ def reported_fault(r):
     return r.arm.read(r.clock.now_ns()).fault
 
 
+def settle(r, quiet_s=0.03):
+    """Until no frame has come in for ``quiet_s``: every reply in flight is read."""
+    import time
+
+    last, since = r.channel.stats.rx_frames, time.monotonic()
+    while time.monotonic() - since < quiet_s:
+        r.arm.read(r.clock.now_ns())
+        time.sleep(0.005)
+        if r.channel.stats.rx_frames != last:
+            last, since = r.channel.stats.rx_frames, time.monotonic()
+
+
 def test_enable_command_damping_disable_sequence(rig):
     r = rig(joint_changes={1: {"direction": -1, "zero_offset_rad": 0.5}})
     for motor in r.motors:
@@ -166,6 +178,7 @@ def test_damiao_faults_and_clear_on_activate(rig):
     r.motors[3].enabled = False
     r.tick()
     assert reported_fault(r) == "arm joint 3 (forearm_roll, CAN id 4): MOS over-temperature (state 0xb)"
+    settle(r)  # a reply still carrying 0xb, read after activate(), would latch the fault again
     r.arm.activate()  # sends the Damiao clear-error frame, then enable
     wait_for(lambda: "clear error" in r.motors[3].mode_changes and r.motors[3].enabled)
     assert r.tick().fault is None

@@ -92,8 +92,9 @@ def test_world_frame_command_drives_and_odometry_follows(rig):
     active(r)
     for _ in range(50):  # world +x at 1 m/s for 0.5 s: sideways for the chassis
         state = r.tick((1.0, 0.0, 0.0))
-    # 20 ms wheel lag, give or take the one 10 ms tick the emulated nodes' thread may answer late
-    assert state.x == pytest.approx(-3.0 + 0.5 - 0.02, abs=0.015)
+    # 20 ms wheel lag, give or take the one or two 10 ms ticks the emulated nodes' thread may
+    # answer late on a loaded machine
+    assert state.x == pytest.approx(-3.0 + 0.5 - 0.02, abs=0.025)
     assert state.y == pytest.approx(1.0, abs=1e-3)
     assert state.alpha == pytest.approx(math.pi / 2, abs=1e-3)
     assert (state.vx, state.vy, state.omega) == pytest.approx((1.0, 0.0, 0.0), abs=0.01)

@@ -54,7 +54,7 @@ def test_smoke_run_writes_the_outputs_and_resumes(tmp_path):
     assert all(KEYS <= set(m) for m in metrics) and metrics[-1]["env_steps"] == 2000
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["seed"] == 3 and 8900 <= manifest["data"]["train_flights"] <= 9000 and manifest["launches"]
-    assert manifest["onnx"]["max_abs_error_vs_torch"] <= 1e-5 and manifest["final_metrics"] == metrics[-1]
+    assert manifest["onnx"]["max_error_vs_torch"] <= 1e-5 and manifest["final_metrics"] == metrics[-1]
     assert (out / "curves.png").stat().st_size > 1000 and list((out / "tb").iterdir())
     runtime = ArmPolicyRuntime(out / "policy.onnx", load_config(None).policy.history)
     assert runtime.infer(np.zeros((8, 8), np.float32)).shape == (5,)
