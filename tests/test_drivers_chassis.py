@@ -53,8 +53,10 @@ class Rig:
         self.clock.advance(int(dt_ms * 1e6))
         t = self.clock.now_ns()
         self.chassis.write(t, ChassisCommand(*command))
-        answering = sum(not n.silent for n in self.nodes)
-        wait_for(lambda: self.channel.stats.rx_frames >= before + answering)
+        answering = [not n.silent for n in self.nodes]
+        # The frame count alone can be met by heartbeats: wait for this tick's encoder estimates too.
+        wait_for(lambda: self.channel.stats.rx_frames >= before + sum(answering)
+                 and all(w.encoder_ns is not None and w.encoder_ns >= t for w, on in zip(self.chassis._wheels, answering) if on))
         return self.chassis.read(t)
 
     def close(self):
