@@ -143,6 +143,7 @@ def test_reply_timeout_is_a_fault_and_a_safe_stop(rig):
     wait_for(lambda: all(m.enabled for m in r.motors))
     assert r.tick([0.5] * 5).fault is None  # the enable replies are in before joint 2 falls silent
     r.motors[2].silent = True
+    settle(r)  # a reply of joint 2 still in flight would refresh its reply time past the fault
     assert r.tick([0.5] * 5, dt_ms=5).fault is None  # its first unanswered command
     assert r.tick([0.5] * 5, dt_ms=20).fault is None  # 20 ms: not yet more than the timeout
     state = r.tick([0.5] * 5, dt_ms=5)

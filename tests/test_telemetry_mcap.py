@@ -263,7 +263,9 @@ def test_sigkill_of_the_writer_loses_at_most_about_the_last_flush_period(tmp_pat
     path = tmp_path / "killed.mcap"
     proc, writer_pid = _start_daemon(path, stderr=subprocess.PIPE)
     try:
-        time.sleep(0.3)
+        # "ready" means handed over, not yet taken: on a loaded machine the writer process may still
+        # be importing; give it time to take (and flush) the first 4 s before it is killed.
+        time.sleep(1.5)
         os.kill(writer_pid, signal.SIGKILL)
         time.sleep(0.5)
         assert proc.poll() is None  # the daemon goes on without its writer
