@@ -215,7 +215,7 @@ class HamletArmEnv(gym.Env):
         daemon = build_daemon(config, backend, NullTelemetry(), mode="run", teacher=teacher,
                               extra_loops=[Loop(watch.name, config.loops.control_hz, [watch])])
         teacher.executive = daemon.executive
-        control = next(s for loop in daemon.executive.loops for s in loop.stages if isinstance(s, ControlStage))
+        control = daemon.control
         # The stage's learned path, which the daemon gives an ONNX runtime: here the env's action.
         control.policy = _ActionPolicy(teacher)
         backend.open()

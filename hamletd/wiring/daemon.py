@@ -47,6 +47,11 @@ class Daemon:
     executive: Executive
     faults: FaultMonitor | None = None  # diag/faults and their timing
 
+    @property
+    def control(self) -> ControlStage:
+        """The arm's control stage (benches read its policy and fallbacks, training swaps its policy)."""
+        return next(s for loop in self.executive.loops for s in loop.stages if isinstance(s, ControlStage))
+
     def run(self, duration_ns: int | None = None) -> None:
         """Run the loops (blocking) until stopped or ``duration_ns`` of the backend clock passed."""
         # Everything built so far lives for the whole run: collect once, then move it out of the

@@ -22,6 +22,7 @@ from drivers.registry import build_backend
 from hamletd.config import HamletConfig
 from hamletd.control.stage import ControlStage
 from hamletd.core.clock import WallTimer, seconds_to_ns
+from hamletd.core.loop_stats import percentiles_us
 from hamletd.telemetry.hub import TelemetryHub
 from hamletd.wiring.daemon import build_daemon
 from hamletd.wiring.process_tuning import apply_process_tuning
@@ -64,8 +65,8 @@ def _inference_summary(control: ControlStage) -> dict | None:
     """The learned policy's ONNX runs inside the control loop ([arm] strategy = "learned"), else None."""
     if control.policy is None or not len(control.policy.latencies_ns):
         return None
-    us = np.asarray(control.policy.latencies_ns, dtype=float) / 1e3
-    return {"runs": int(us.size), "p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
+    samples = np.asarray(control.policy.latencies_ns, dtype=np.int64)
+    return {"runs": int(samples.size), **percentiles_us(samples).as_dict()}
 
 
 def measure(config: HamletConfig, duration_s: float, busy: bool) -> dict:
@@ -93,9 +94,8 @@ def measure(config: HamletConfig, duration_s: float, busy: bool) -> dict:
             hog.kill()
             hog.wait()
     loops = [loop.stats.summary() for loop in daemon.executive.loops]
-    control = next(stage for loop in daemon.executive.loops for stage in loop.stages if isinstance(stage, ControlStage))
     return {
-        "policy_inference_us": _inference_summary(control),
+        "policy_inference_us": _inference_summary(daemon.control),
         "condition": "other core busy" if busy else "other core idle",
         "duration_s": duration_s,
         "cpu_percent_of_one_core": 100.0 * cpu / elapsed if elapsed > 0 else 0.0,

@@ -69,5 +69,4 @@ def run_on_simulator(
         wall_s = wall.elapsed_s()
     finally:
         backend.close()
-    control = next(s for loop in daemon.executive.loops for s in loop.stages if isinstance(s, ControlStage))
-    return SimulatorRun(world, control, wall_s)
+    return SimulatorRun(world, daemon.control, wall_s)
