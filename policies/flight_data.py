@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -30,7 +29,7 @@ import numpy as np
 
 from hamletd.core.court import HALF_LENGTH, HALF_WIDTH_SINGLES
 from hamletd.core.errors import InputError
-from hamletd.core.input_files import read_text
+from hamletd.core.input_files import finite_number, read_text
 from hamletd.perception.drag_law import sample_states
 from policies.serve_distribution import random_serves
 from sim_backend.opponent import SHOT_TYPES, Opponent
@@ -160,7 +159,7 @@ def save(path: str | Path, flights: list[Flight]) -> Path:
 
 
 def _triple(value, where: str, key: str) -> tuple[float, ...]:
-    if not isinstance(value, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
+    if not isinstance(value, list) or not all(finite_number(v) for v in value):
         raise InputError(f"{where}: {key}: expected a list of finite numbers (got {value!r})")
     return tuple(float(v) for v in value)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from hamletd.core.errors import InputError
-from hamletd.core.input_files import read_json
+from hamletd.core.input_files import finite_number, read_json
 
 _FIELDS = {"name", "position", "velocity", "aero_length_m", "jitter", "shot"}
 SHOT_TYPES = ("clear", "drop", "drive", "smash", "lift", "net", "serve")
@@ -58,13 +58,9 @@ def plan_serves(scenarios: list[Scenario], trials: int) -> list[ServeRequest]:
     return [ServeRequest.from_scenario(s, trial) for trial in range(trials) for s in scenarios]
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
 def _triple(item: dict, key: str, where: str) -> tuple[float, float, float]:
     value = item[key]
-    if not isinstance(value, list) or len(value) != 3 or not all(_is_number(v) for v in value):
+    if not isinstance(value, list) or len(value) != 3 or not all(finite_number(v) for v in value):
         raise InputError(f"{where}: {key}: expected a list of 3 finite numbers (got {value!r})")
     return float(value[0]), float(value[1]), float(value[2])
 
@@ -97,7 +93,7 @@ def _scenario(item: Any, index: int, path: Path) -> Scenario:
     aero = item.get("aero_length_m")
     if aero is not None:
         lo, hi = _AERO_LENGTH_RANGE
-        if not _is_number(aero) or not (lo <= aero <= hi):
+        if not finite_number(aero) or not (lo <= aero <= hi):
             raise InputError(f"{where}: aero_length_m: expected a number in [{lo}, {hi}] m (got {aero!r})")
         aero = float(aero)
     jitter = item.get("jitter", True)

@@ -190,6 +190,13 @@ def test_predict(tmp_path, data) -> None:
     assert_clean(run_cli(["predict", "--in", str(path)]), path)
 
 
+def test_an_integer_too_large_for_a_float_is_refused_in_one_line(tmp_path) -> None:
+    path = write(tmp_path, "serves.json", SCENARIOS_JSON.replace("5.6", "9" * 400, 1).encode())  # json.loads takes it as an int
+    run = run_cli(["bench", "serve", "--strategy", "none", "--trials", "1", "--scenarios", str(path), "--plot", str(tmp_path / "p.png")])
+    assert run.code == 2 and "position" in run.err
+    assert_clean(run, path)
+
+
 @SLOW
 @given(data=st.data())
 def test_bench_serve_scenarios(tmp_path, data) -> None:

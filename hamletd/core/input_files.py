@@ -149,6 +149,17 @@ def read_csv(path: str | Path, required: Sequence[str], header_hint: str) -> Csv
     return CsvTable(path, {name: i for i, name in enumerate(names) if name}, body)
 
 
+def finite_number(value: object) -> bool:
+    """A JSON number (not a bool) that is a finite float: an integer too large for a float, which
+    json.loads accepts, is not (math.isfinite would raise OverflowError on it)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
 def plausible_coordinate(value: float) -> bool:
     """A finite coordinate within ``MAX_COORDINATE_M`` of the court centre."""
     return math.isfinite(value) and abs(value) <= MAX_COORDINATE_M
