@@ -122,92 +122,88 @@ class ArmDynamics:
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Joint torques (N m) for this motion, gravity included, in JOINT_NAMES order."""
-        # Plain floats throughout: numpy's per-call overhead on 3-vectors is ten times the arithmetic.
-        q_, qd_, qdd_ = np.asarray(q, dtype=float).tolist(), np.asarray(qd, dtype=float).tolist(), np.asarray(qdd, dtype=float).tolist()
+        return np.array(self.torques(_floats(q), _floats(qd), _floats(qdd)))
+
+    def torques(self, q_: list[float], qd_: list[float], qdd_: list[float]) -> list[float]:
+        """``inverse_dynamics`` on plain floats (the actuation law's per-tick path)."""
+        # Written out in one function: numpy's per-call overhead on 3-vectors is ten times the
+        # arithmetic, and so is a Python call per cross product.
         rots: list[tuple] = []
-        w: list[tuple] = []
-        dw: list[tuple] = []
-        a: list[tuple] = []
+        kinematic: list[tuple] = []  # per body: angular velocity, angular acceleration, linear acceleration
         force: list[tuple] = []
         moment: list[tuple] = []
-        for b in self._plain:
-            parent, joint, r, (px, py, pz), (kx, ky, kz), m, (cx, cy, cz), inertia = b
+        for parent, joint, r, (px, py, pz), (kx, ky, kz), m, (cx, cy, cz), inertia in self._plain:
             if joint >= 0:
-                r = _mat_mul(r, _rodrigues(kx, ky, kz, q_[joint]))
+                # r = origin rotation x Rodrigues(axis, q)
+                angle = q_[joint]
+                c, s = math.cos(angle), math.sin(angle)
+                t = 1.0 - c
+                s00, s01, s02 = c + kx * kx * t, kx * ky * t - kz * s, kx * kz * t + ky * s
+                s10, s11, s12 = ky * kx * t + kz * s, c + ky * ky * t, ky * kz * t - kx * s
+                s20, s21, s22 = kz * kx * t - ky * s, kz * ky * t + kx * s, c + kz * kz * t
+                (a0, a1, a2), (b0, b1, b2), (d0, d1, d2) = r
+                r = (
+                    (a0 * s00 + a1 * s10 + a2 * s20, a0 * s01 + a1 * s11 + a2 * s21, a0 * s02 + a1 * s12 + a2 * s22),
+                    (b0 * s00 + b1 * s10 + b2 * s20, b0 * s01 + b1 * s11 + b2 * s21, b0 * s02 + b1 * s12 + b2 * s22),
+                    (d0 * s00 + d1 * s10 + d2 * s20, d0 * s01 + d1 * s11 + d2 * s21, d0 * s02 + d1 * s12 + d2 * s22),
+                )
             if parent < 0:
                 wx = wy = wz = dwx = dwy = dwz = 0.0
                 ax, ay, az = self._g
             else:
-                (wx, wy, wz), (dwx, dwy, dwz), (ax, ay, az) = w[parent], dw[parent], a[parent]
+                (wx, wy, wz), (dwx, dwy, dwz), (ax, ay, az) = kinematic[parent]
             # acceleration of this body's origin (parent frame): a_p + dw x p + w x (w x p)
-            t = _cross(wx, wy, wz, px, py, pz)
-            u = _cross(dwx, dwy, dwz, px, py, pz)
-            v = _cross(wx, wy, wz, *t)
-            ao = (ax + u[0] + v[0], ay + u[1] + v[1], az + u[2] + v[2])
-            wi, dwi, ai = _mul_t(r, (wx, wy, wz)), _mul_t(r, (dwx, dwy, dwz)), _mul_t(r, ao)
+            tx, ty, tz = wy * pz - wz * py, wz * px - wx * pz, wx * py - wy * px
+            ux, uy, uz = dwy * pz - dwz * py, dwz * px - dwx * pz, dwx * py - dwy * px
+            vx, vy, vz = wy * tz - wz * ty, wz * tx - wx * tz, wx * ty - wy * tx
+            aox, aoy, aoz = ax + ux + vx, ay + uy + vy, az + uz + vz
+            # into this body's frame: r transposed
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
+            wix, wiy, wiz = r00 * wx + r10 * wy + r20 * wz, r01 * wx + r11 * wy + r21 * wz, r02 * wx + r12 * wy + r22 * wz
+            dwix, dwiy, dwiz = r00 * dwx + r10 * dwy + r20 * dwz, r01 * dwx + r11 * dwy + r21 * dwz, r02 * dwx + r12 * dwy + r22 * dwz
+            aix, aiy, aiz = r00 * aox + r10 * aoy + r20 * aoz, r01 * aox + r11 * aoy + r21 * aoz, r02 * aox + r12 * aoy + r22 * aoz
             if joint >= 0:
                 vel, acc = qd_[joint], qdd_[joint]
-                c = _cross(wi[0], wi[1], wi[2], kx * vel, ky * vel, kz * vel)
-                dwi = (dwi[0] + kx * acc + c[0], dwi[1] + ky * acc + c[1], dwi[2] + kz * acc + c[2])
-                wi = (wi[0] + kx * vel, wi[1] + ky * vel, wi[2] + kz * vel)
+                bx, by, bz = kx * vel, ky * vel, kz * vel
+                dwix, dwiy, dwiz = (
+                    dwix + kx * acc + (wiy * bz - wiz * by),
+                    dwiy + ky * acc + (wiz * bx - wix * bz),
+                    dwiz + kz * acc + (wix * by - wiy * bx),
+                )
+                wix, wiy, wiz = wix + bx, wiy + by, wiz + bz
             rots.append(r)
-            w.append(wi)
-            dw.append(dwi)
-            a.append(ai)
-            t = _cross(*wi, cx, cy, cz)
-            u = _cross(*dwi, cx, cy, cz)
-            v = _cross(*wi, *t)
-            fi = (m * (ai[0] + u[0] + v[0]), m * (ai[1] + u[1] + v[1]), m * (ai[2] + u[2] + v[2]))
-            iw, idw = _mul(inertia, wi), _mul(inertia, dwi)
-            gyro = _cross(*wi, *iw)
-            lever = _cross(cx, cy, cz, *fi)
-            force.append(fi)
-            moment.append((idw[0] + gyro[0] + lever[0], idw[1] + gyro[1] + lever[1], idw[2] + gyro[2] + lever[2]))
+            kinematic.append(((wix, wiy, wiz), (dwix, dwiy, dwiz), (aix, aiy, aiz)))
+            tx, ty, tz = wiy * cz - wiz * cy, wiz * cx - wix * cz, wix * cy - wiy * cx
+            ux, uy, uz = dwiy * cz - dwiz * cy, dwiz * cx - dwix * cz, dwix * cy - dwiy * cx
+            vx, vy, vz = wiy * tz - wiz * ty, wiz * tx - wix * tz, wix * ty - wiy * tx
+            fx, fy, fz = m * (aix + ux + vx), m * (aiy + uy + vy), m * (aiz + uz + vz)
+            (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = inertia
+            iwx, iwy, iwz = i00 * wix + i01 * wiy + i02 * wiz, i10 * wix + i11 * wiy + i12 * wiz, i20 * wix + i21 * wiy + i22 * wiz
+            idx, idy, idz = i00 * dwix + i01 * dwiy + i02 * dwiz, i10 * dwix + i11 * dwiy + i12 * dwiz, i20 * dwix + i21 * dwiy + i22 * dwiz
+            force.append((fx, fy, fz))
+            moment.append((
+                idx + (wiy * iwz - wiz * iwy) + (cy * fz - cz * fy),
+                idy + (wiz * iwx - wix * iwz) + (cz * fx - cx * fz),
+                idz + (wix * iwy - wiy * iwx) + (cx * fy - cy * fx),
+            ))
         torques = [0.0] * NUM_JOINTS
         for i in range(len(self._plain) - 1, -1, -1):
-            parent, joint, _, p, k = self._plain[i][:5]
-            mi, fi = moment[i], force[i]
+            parent, joint, _, (px, py, pz), (kx, ky, kz) = self._plain[i][:5]
+            (mx, my, mz), (fx, fy, fz) = moment[i], force[i]
             if joint >= 0:
-                torques[joint] = k[0] * mi[0] + k[1] * mi[1] + k[2] * mi[2]
+                torques[joint] = kx * mx + ky * my + kz * mz
             if parent >= 0:
-                r = rots[i]
-                fp, mp = _mul(r, fi), _mul(r, mi)
-                lever = _cross(*p, *fp)
-                f0, m0 = force[parent], moment[parent]
-                force[parent] = (f0[0] + fp[0], f0[1] + fp[1], f0[2] + fp[2])
-                moment[parent] = (m0[0] + mp[0] + lever[0], m0[1] + mp[1] + lever[1], m0[2] + mp[2] + lever[2])
-        return np.array(torques)
-
-
-def _cross(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> tuple[float, float, float]:
-    return (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
-
-
-def _mul(r: tuple, v: tuple) -> tuple[float, float, float]:
-    (a, b, c), (d, e, f), (g, h, i) = r
-    x, y, z = v
-    return (a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z)
-
-
-def _mul_t(r: tuple, v: tuple) -> tuple[float, float, float]:
-    (a, b, c), (d, e, f), (g, h, i) = r
-    x, y, z = v
-    return (a * x + d * y + g * z, b * x + e * y + h * z, c * x + f * y + i * z)
-
-
-def _mat_mul(r: tuple, s: tuple) -> tuple:
-    cols = tuple(zip(*s))
-    return tuple(tuple(row[0] * col[0] + row[1] * col[1] + row[2] * col[2] for col in cols) for row in r)
-
-
-def _rodrigues(kx: float, ky: float, kz: float, angle: float) -> tuple:
-    c, s = math.cos(angle), math.sin(angle)
-    t = 1.0 - c
-    return (
-        (c + kx * kx * t, kx * ky * t - kz * s, kx * kz * t + ky * s),
-        (ky * kx * t + kz * s, c + ky * ky * t, ky * kz * t - kx * s),
-        (kz * kx * t - ky * s, kz * ky * t + kx * s, c + kz * kz * t),
-    )
+                (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rots[i]
+                fpx, fpy, fpz = r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz, r20 * fx + r21 * fy + r22 * fz
+                mpx, mpy, mpz = r00 * mx + r01 * my + r02 * mz, r10 * mx + r11 * my + r12 * mz, r20 * mx + r21 * my + r22 * mz
+                (f0x, f0y, f0z), (m0x, m0y, m0z) = force[parent], moment[parent]
+                force[parent] = (f0x + fpx, f0y + fpy, f0z + fpz)
+                moment[parent] = (
+                    m0x + mpx + (py * fpz - pz * fpy),
+                    m0y + mpy + (pz * fpx - px * fpz),
+                    m0z + mpz + (px * fpy - py * fpx),
+                )
+        return torques
 
 
 @dataclass(frozen=True)
@@ -236,35 +232,47 @@ class ArmActuation:
         self.dynamics = ArmDynamics(urdf)
         self.period_s = period_s
         limits = limits if limits is not None else arm_limits(urdf)
-        self._lower, self._upper = limits.lower, limits.upper
-        self._velocity = limits.velocity
-        self._effort = limits.effort
-        self._target: np.ndarray | None = None
-        self._last_qd = np.zeros(NUM_JOINTS)
+        # Plain floats per joint: five-element numpy calls cost more than the arithmetic (every tick).
+        self._lower, self._upper = limits.lower.tolist(), limits.upper.tolist()
+        self._velocity = limits.velocity.tolist()
+        self._effort = limits.effort.tolist()
+        self._target: list[float] | None = None
+        self._last_qd = [0.0] * NUM_JOINTS
         self._holding = False
 
     def reset(self, q: np.ndarray) -> None:
         """Start from the measured pose, at rest (start-up, after a stop)."""
-        self._target = np.clip(np.asarray(q, dtype=float), self._lower, self._upper)
-        self._last_qd = np.zeros(NUM_JOINTS)
+        self._target = _clipped(_floats(q), self._lower, self._upper)
+        self._last_qd = [0.0] * NUM_JOINTS
         self._holding = False
 
     def command(self, q: np.ndarray, qd: np.ndarray) -> ArmCommand:
         """The actuator command for the velocity command ``qd`` with the arm measured at ``q``."""
-        q = np.asarray(q, dtype=float)
-        qd = np.clip(np.asarray(qd, dtype=float), -self._velocity, self._velocity)
+        q_ = _floats(q)
+        qd_ = [min(max(v, -limit), limit) for v, limit in zip(_floats(qd), self._velocity)]
         if self._target is None:
             self.reset(q)
         assert self._target is not None
-        hold = not qd.any()
+        hold = not any(qd_)
         if hold and not self._holding:
-            self._target = np.clip(q, self._lower, self._upper)
+            self._target = _clipped(q_, self._lower, self._upper)
         self._holding = hold
-        target = self._target + qd * self.period_s
-        target = np.clip(target, q - MAX_LEAD_RAD, q + MAX_LEAD_RAD)
-        target = np.clip(target, self._lower, self._upper)
+        period = self.period_s
+        target = [
+            min(max(min(max(p + v * period, m - MAX_LEAD_RAD), m + MAX_LEAD_RAD), lo), hi)
+            for p, v, m, lo, hi in zip(self._target, qd_, q_, self._lower, self._upper)
+        ]
         self._target = target
-        accel = (qd - self._last_qd) / self.period_s
-        self._last_qd = qd
-        tau_ff = np.clip(self.dynamics.inverse_dynamics(q, qd, accel), -self._effort, self._effort)
-        return ArmCommand(qd=qd, p_des=target.copy(), v_des=qd.copy(), tau_ff=tau_ff)
+        accel = [(v - last) / period for v, last in zip(qd_, self._last_qd)]
+        self._last_qd = qd_
+        tau_ff = [min(max(tau, -limit), limit) for tau, limit in zip(self.dynamics.torques(q_, qd_, accel), self._effort)]
+        qd_array = np.array(qd_)
+        return ArmCommand(qd=qd_array, p_des=np.array(target), v_des=qd_array.copy(), tau_ff=np.array(tau_ff))
+
+
+def _floats(values: np.ndarray) -> list[float]:
+    return np.asarray(values, dtype=float).tolist()
+
+
+def _clipped(values: list[float], lower: list[float], upper: list[float]) -> list[float]:
+    return [min(max(v, lo), hi) for v, lo, hi in zip(values, lower, upper)]
