@@ -80,18 +80,21 @@ class LockstepPacer:
         self._origin: tuple[int, int] | None = None  # (manual t, real t) at the first wait
 
     async def wait_until(self, deadline_ns: int) -> int | None:
-        late: int | None = None
-        if self._realtime is not None:
-            real = self._realtime.clock
-            if self._origin is None:
-                self._origin = (self.clock.now_ns(), real.now_ns())
-            manual0, real0 = self._origin
-            late = await self._realtime.wait_until(real0 + deadline_ns - manual0)
-        else:
+        if self._realtime is None:
             # No real waiting, but callbacks handed over from other threads still get their turn.
             await asyncio.sleep(0)
+            self._advance_to(deadline_ns)
+            return None
+        real = self._realtime.clock
+        if self._origin is None:
+            self._origin = (self.clock.now_ns(), real.now_ns())
+        manual0, real0 = self._origin
+        # The owner computes the interval up to the deadline first (from the commands the last
+        # tick wrote, as in lockstep), then the loops sleep until its real time: the stages wake
+        # on time with the devices' data ready, as on the robot, and the simulator's cost sits in
+        # the slack after the last tick rather than at the start of this one.
         self._advance_to(deadline_ns)
-        return late
+        return await self._realtime.wait_until(real0 + deadline_ns - manual0)
 
 
 @dataclass
