@@ -19,6 +19,7 @@ nonlinear (RK4), so filterpy's ExtendedKalmanFilter class never fitted either.
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 from hamletd.core.flight_numerics import State
@@ -27,13 +28,21 @@ from hamletd.perception.sym3 import adjugate, quadratic_form
 
 IDENTITY_7 = np.eye(7)
 MAX_SUBSTEP_S = 0.01  # longer gaps are bridged in substeps so the linearisation stays valid
+_PACK_7X7 = struct.Struct("49d").pack
+
+
+def _matrix_7x7(*values: float) -> np.ndarray:
+    """A read-only 7x7 matrix of 49 floats in row order: packing them costs ~1.5 us where
+    np.array of the list costs ~3.5 us, and the filter builds two of them every frame."""
+    return np.frombuffer(_PACK_7X7(*values)).reshape(7, 7)
 
 
 def drag_transition(v: tuple[float, float, float], k: float, dt: float) -> np.ndarray:
     """Phi = I + A dt + A^2 dt^2 / 2 of the drag model a = g - k |v| v about velocity v.
 
     A = [[0, I, 0], [0, Jv, Jk], [0, 0, 0]] with Jv = -k (|v| I + v v^T / |v|), Jk = -|v| v.
-    Built in plain floats, written out: at 7x7 numpy's per-call overhead (or Python loops) would dominate.
+    Built in plain floats, written out: at 7x7 numpy's per-call overhead (or Python loops) would
+    dominate. Read-only.
     """
     vx, vy, vz = v
     s = math.sqrt(vx * vx + vy * vy + vz * vz)
@@ -52,7 +61,7 @@ def drag_transition(v: tuple[float, float, float], k: float, dt: float) -> np.nd
     cx, cy, cz = a00 * jx + a01 * jy + a02 * jz, a01 * jx + a11 * jy + a12 * jz, a02 * jx + a12 * jy + a22 * jz
     h = 0.5 * dt * dt
     # rows of p: [I, I dt + Jv h, Jk h]; of v: [0, I + Jv dt + Jv^2 h, Jk dt + Jv Jk h]; of k: [0, 0, 1]
-    return np.array([
+    return _matrix_7x7(
         1.0, 0.0, 0.0, h * a00 + dt, h * a01, h * a02, h * jx,
         0.0, 1.0, 0.0, h * a01, h * a11 + dt, h * a12, h * jy,
         0.0, 0.0, 1.0, h * a02, h * a12, h * a22 + dt, h * jz,
@@ -60,19 +69,21 @@ def drag_transition(v: tuple[float, float, float], k: float, dt: float) -> np.nd
         0.0, 0.0, 0.0, dt * a01 + h * b01, 1.0 + dt * a11 + h * b11, dt * a12 + h * b12, dt * jy + h * cy,
         0.0, 0.0, 0.0, dt * a02 + h * b02, dt * a12 + h * b12, 1.0 + dt * a22 + h * b22, dt * jz + h * cz,
         0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-    ]).reshape(7, 7)
+    )
 
 
 def white_acceleration_noise(dt: float, accel_psd: float, k_psd: float) -> np.ndarray:
-    """Q of a white acceleration (psd (m/s^2)^2/Hz) on each axis and a random walk on k."""
-    q = np.zeros((7, 7))
+    """Q of a white acceleration (psd (m/s^2)^2/Hz) on each axis and a random walk on k (read-only)."""
     a, b, c = accel_psd * dt**3 / 3.0, accel_psd * dt**2 / 2.0, accel_psd * dt
-    for i in range(3):
-        q[i, i] = a
-        q[i, i + 3] = q[i + 3, i] = b
-        q[i + 3, i + 3] = c
-    q[6, 6] = k_psd * dt
-    return q
+    return _matrix_7x7(
+        a, 0.0, 0.0, b, 0.0, 0.0, 0.0,
+        0.0, a, 0.0, 0.0, b, 0.0, 0.0,
+        0.0, 0.0, a, 0.0, 0.0, b, 0.0,
+        b, 0.0, 0.0, c, 0.0, 0.0, 0.0,
+        0.0, b, 0.0, 0.0, c, 0.0, 0.0,
+        0.0, 0.0, b, 0.0, 0.0, c, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, k_psd * dt,
+    )
 
 
 class DragEKF:
@@ -83,8 +94,6 @@ class DragEKF:
         self.P = np.asarray(P, dtype=float).copy()
         self.y = np.zeros(3)  # the last innovation
         self._k_min, self._k_max = k_bounds
-        self._q_key: tuple[float, float] | None = None
-        self._q = np.zeros((7, 7))
 
     def state(self) -> State:
         x0, x1, x2, x3, x4, x5, _ = self.x.tolist()
@@ -100,14 +109,13 @@ class DragEKF:
             return
         n = max(1, math.ceil(dt / MAX_SUBSTEP_S - 1e-9))
         h = dt / n
-        if self._q_key != (h, accel_psd):
-            self._q_key = (h, accel_psd)
-            self._q = white_acceleration_noise(h, accel_psd, 0.0)
+        # built per call, not cached: frame intervals jitter, so h (the key) differs every frame
+        q = white_acceleration_noise(h, accel_psd, 0.0)
         for _ in range(n):
             x, y, z, vx, vy, vz, k = self.x.tolist()
             phi = drag_transition((vx, vy, vz), k, h)
             self.x[:6] = rk4_step_scalar(x, y, z, vx, vy, vz, h, 1.0 / k)
-            self.P = np.dot(np.dot(phi, self.P), phi.T) + self._q  # np.dot: less dispatch than @, same BLAS result
+            self.P = np.dot(np.dot(phi, self.P), phi.T) + q  # np.dot: less dispatch than @, same BLAS result
 
     def gate_distance_sq(self, z: np.ndarray, R: np.ndarray) -> float:
         """Squared Mahalanobis distance of a position measurement from the prediction (plain floats:
