@@ -169,10 +169,12 @@ class MitMotor:
         (kg m^2, output side, without the rotor) and ``bias`` (N m the output needs at zero
         acceleration: gravity and the like). Returns (position, velocity, mean torque on the output).
 
-        The engaged substep (rotor and output as one body under ``_law_implicit``, then the
-        gearbox's torque) is written out here on plain floats, in the same operations, with what
-        stays fixed over the call (the command's terms, h / inertia) computed once: the simulator
-        runs it for every joint at every substep. Inside the backlash gap ``_floating_substep``."""
+        Engaged, rotor and output move as one body under ``_law_implicit``, then the gearbox passes
+        on the output's share; inside the backlash gap the rotor runs under ``_law_implicit`` alone
+        and the output under its bias alone, until they meet again (an inelastic impact). Both are
+        written out here on plain floats, in ``_law_implicit``'s operations, with the motor's state
+        in locals and what stays fixed over the call (the command's terms, h / inertia) computed
+        once: the simulator runs this for every joint at every substep."""
         if dt != self._grid[0]:
             steps = max(1, int(math.ceil(dt / self.params.substep_s - 1e-9)))
             h = dt / steps
@@ -182,49 +184,77 @@ class MitMotor:
         g = h / (inertia + j_rotor)
         stick = coulomb * g
         viscous_den = 1.0 + g * b
+        if j_rotor > 0.0:  # the rotor on its own, for substeps inside the gap
+            g_rotor = h / j_rotor
+            stick_rotor = coulomb * g_rotor
+            viscous_den_rotor = 1.0 + g_rotor * b
+            bias_drop = h * bias / inertia  # the output's velocity change under its bias alone
+        gap, rotor_velocity, engaged, torque = self.gap, self.rotor_velocity, self.engaged, self.torque
         pending = self._pending
         command = None
         transmitted = 0.0
         for k in range(steps):
             if pending and pending[0][0] <= t_ns + k * step_ns:
                 self._take_due(t_ns + k * step_ns)
-            if not self.engaged:
-                position, velocity, tau_out = self._floating_substep(h, position, velocity, inertia, bias)
-                transmitted += tau_out
-                continue
             if self.command is not command:
                 command = self.command
                 kp, kd, p_des, v_des, tau_ff = command.kp, command.kd, command.p_des, command.v_des, command.tau_ff
                 feed = kd * v_des
                 kph = kp * h
                 den = 1.0 + g * (kd + b + kph)
-            # _law_implicit on the encoder's reading
-            p_meas = position + self.gap
+                if j_rotor > 0.0:
+                    den_rotor = 1.0 + g_rotor * (kd + b + kph)
+            p_meas = position + gap  # the encoder's reading
             if quantum != 0.0:
                 p_meas = p_low + round((p_meas - p_low) / quantum) * quantum
             v = velocity
-            v_new = (v + g * (kp * (p_des - p_meas) + feed + tau_ff - bias)) / den
-            tau = kp * (p_des - p_meas - h * v_new) + kd * (v_des - v_new) + tau_ff
-            limited = torque_min if tau < torque_min else (torque_max if tau > torque_max else tau)  # available()
-            speed = abs(v)
-            if speed > rated and limited * v > 0.0:
+            if engaged:
+                v_new = (v + g * (kp * (p_des - p_meas) + feed + tau_ff - bias)) / den
+                tau = kp * (p_des - p_meas - h * v_new) + kd * (v_des - v_new) + tau_ff
+                limited = torque_min if tau < torque_min else (torque_max if tau > torque_max else tau)  # available()
+                speed = abs(v)
+                if speed > rated and limited * v > 0.0:
+                    limited *= 0.0 if speed >= no_load else (1.0 if span == math.inf else (no_load - speed) / span)
+                if limited != tau:
+                    tau = limited
+                    v_new = (v + g * (tau - bias)) / viscous_den
+                if stick > 0.0:  # Coulomb friction removes at most its impulse; a body it can stop, it holds
+                    v_new = 0.0 if abs(v_new) <= stick else v_new - math.copysign(stick, v_new)
+                # What the gearbox passes on: the output's own acceleration plus its bias.
+                tau_out = inertia * (v_new - v) / h + bias
+                if half == 0.0 or tau_out * gap > 0.0:
+                    torque = tau
+                    rotor_velocity = v_new
+                    position, velocity = position + h * v_new, v_new
+                    transmitted += tau_out
+                    continue
+                engaged = False  # the rotor would pull away from the tooth it pushes: it floats
+                rotor_velocity = v
+            # In the gap: _law_implicit on the rotor alone (no bias: the "- 0.0"s left out change nothing).
+            w = rotor_velocity
+            w_new = (w + g_rotor * (kp * (p_des - p_meas) + feed + tau_ff)) / den_rotor
+            tau = kp * (p_des - p_meas - h * w_new) + kd * (v_des - w_new) + tau_ff
+            limited = torque_min if tau < torque_min else (torque_max if tau > torque_max else tau)
+            speed = abs(w)
+            if speed > rated and limited * w > 0.0:
                 limited *= 0.0 if speed >= no_load else (1.0 if span == math.inf else (no_load - speed) / span)
             if limited != tau:
                 tau = limited
-                v_new = (v + g * (tau - bias)) / viscous_den
-            if stick > 0.0:
-                v_new = 0.0 if abs(v_new) <= stick else v_new - math.copysign(stick, v_new)
-            # What the gearbox passes on: the output's own acceleration plus its bias.
-            tau_out = inertia * (v_new - v) / h + bias
-            if half == 0.0 or tau_out * self.gap > 0.0:
-                self.torque = tau
-                self.rotor_velocity = v_new
-                position, velocity = position + h * v_new, v_new
-            else:
-                self.engaged = False  # the rotor would pull away from the tooth it pushes: it floats
-                self.rotor_velocity = v
-                position, velocity, tau_out = self._floating_substep(h, position, v, inertia, bias)
-            transmitted += tau_out
+                w_new = (w + g_rotor * tau) / viscous_den_rotor
+            if stick_rotor > 0.0:
+                w_new = 0.0 if abs(w_new) <= stick_rotor else w_new - math.copysign(stick_rotor, w_new)
+            v_out = v - bias_drop
+            gap += h * (w_new - v_out)
+            if abs(gap) >= half:
+                # Contact: a perfectly inelastic impact of rotor and output.
+                gap = math.copysign(half, gap)
+                v_out = w_new = (j_rotor * w_new + inertia * v_out) / (j_rotor + inertia)
+                engaged = True
+            rotor_velocity = w_new
+            torque = tau
+            transmitted += inertia * (v_out - v) / h + bias
+            position, velocity = position + h * v_out, v_out
+        self.gap, self.rotor_velocity, self.engaged, self.torque = gap, rotor_velocity, engaged, torque
         if pending:
             self._take_due(t_ns + steps * step_ns)
         return position, velocity, transmitted / steps
@@ -246,21 +276,3 @@ class MitMotor:
         if stick > 0.0:
             v_new = 0.0 if abs(v_new) <= stick else v_new - math.copysign(stick, v_new)
         return v_new, tau
-
-    def _floating_substep(self, h: float, p: float, v: float, inertia: float, bias: float) -> tuple[float, float, float]:
-        """Inside the gap: the rotor under the law alone, the output under its bias alone."""
-        j_rotor = self.params.rotor_inertia_kgm2
-        v_rotor, tau = self._law_implicit(h, self.encoder(p), self.rotor_velocity, j_rotor, 0.0)
-        v_out = v - h * bias / inertia
-        gap = self.gap + h * (v_rotor - v_out)
-        half = self._half_gap
-        if abs(gap) >= half:
-            # Contact: a perfectly inelastic impact of rotor and output.
-            gap = math.copysign(half, gap)
-            v_out = v_rotor = (j_rotor * v_rotor + inertia * v_out) / (j_rotor + inertia)
-            self.engaged = True
-        self.gap = gap
-        self.rotor_velocity = v_rotor
-        self.torque = tau
-        tau_out = inertia * (v_out - v) / h + bias
-        return p + h * v_out, v_out, tau_out
