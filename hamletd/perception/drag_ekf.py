@@ -140,7 +140,8 @@ class DragEKF:
         P = self.P
         (a00, a11, a22, a01, a02, a12), det = self._innovation_adjugate(R)
         d = 1.0 / det
-        S_inv = np.array(((a00 * d, a01 * d, a02 * d), (a01 * d, a11 * d, a12 * d), (a02 * d, a12 * d, a22 * d)))
+        # flat, then reshaped, like every small matrix here: nested rows cost numpy ~0.7 us more
+        S_inv = np.array((a00 * d, a01 * d, a02 * d, a01 * d, a11 * d, a12 * d, a02 * d, a12 * d, a22 * d)).reshape(3, 3)
         self.y = z - self.x[:3]
         K = np.dot(P[:, :3], S_inv)
         self.x = self.x + np.dot(K, self.y)

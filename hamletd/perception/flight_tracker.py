@@ -39,8 +39,9 @@ TURNOVER_CORRELATION_S = 0.005  # the turnover's unexplained acceleration stays 
 
 
 def _all_finite(a: np.ndarray) -> bool:
-    # A finite sum means finite entries: one reduction per frame, the elementwise test only if it overflowed.
-    return math.isfinite(a.sum()) or bool(np.isfinite(a).all())
+    # A finite sum means finite entries: one reduction per frame, the elementwise test only if it
+    # overflowed. np.add.reduce is ndarray.sum without its Python wrapper (about half its cost here).
+    return math.isfinite(np.add.reduce(a, axis=None)) or bool(np.isfinite(a).all())
 
 
 class FlightTracker:

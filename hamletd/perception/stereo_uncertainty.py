@@ -52,10 +52,11 @@ class TriangulationUncertainty:
         if not det > 1e-12 * (xx * yy * zz + 1e-300):
             return np.eye(3) * (SINGULAR_VARIANCE + f)
         inv = 1.0 / det
+        # flat, then reshaped: np.array of nested rows costs ~0.7 us more
         return np.array(
-            [
-                [a00 * inv + f, a01 * inv, a02 * inv],
-                [a01 * inv, a11 * inv + f, a12 * inv],
-                [a02 * inv, a12 * inv, a22 * inv + f],
-            ]
-        )
+            (
+                a00 * inv + f, a01 * inv, a02 * inv,
+                a01 * inv, a11 * inv + f, a12 * inv,
+                a02 * inv, a12 * inv, a22 * inv + f,
+            )
+        ).reshape(3, 3)

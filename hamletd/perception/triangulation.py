@@ -97,7 +97,7 @@ class StereoTriangulator:
 
     def _undistort(self, pts: np.ndarray, K: np.ndarray, D: np.ndarray) -> np.ndarray:
         """(n, 1, 2) undistorted pixels: the layout cv2 returns, and takes for triangulation."""
-        return cv2.undistortPoints(pts.reshape(-1, 1, 2), K, D, P=K)
+        return cv2.undistortPoints(pts.reshape(-1, 1, 2), K, D, None, None, K)  # positional: cv2 parses keywords slowly
 
     def _epipolar_distances(self, left: list[list[float]], right: list[list[float]]) -> list[tuple[float, int, int]]:
         """(distance, i, j) of every left/right pair within max_epipolar_px of each other's
