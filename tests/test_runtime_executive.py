@@ -166,3 +166,30 @@ def test_realtime_pacer_meets_deadlines_and_skips_releases_after_an_overrun():
     # Releases stay on the absolute grid after the overrun.
     assert all((t - start) % period == 0 for t in stage.times)
     assert s["ticks"] == 28
+
+
+def test_realtime_lockstep_steps_the_simulator_before_sleeping_so_ticks_start_on_their_deadline():
+    real, sim = MonotonicClock(), ManualClock()
+    period, step_cost = 5_000_000, 2_000_000
+    first_advance: list[int] = []
+
+    def advance(t_ns):  # a simulator interval that costs 2 ms of real time
+        now = real.now_ns()
+        first_advance[:] = first_advance or [now]
+        while real.now_ns() < now + step_cost:
+            pass
+        sim.set(t_ns)
+
+    starts: list[tuple[int, int]] = []
+
+    class Probe(Stage):
+        name = "probe"
+
+        def step(self, t_ns):
+            starts.append((t_ns, real.now_ns()))
+
+    ex = Executive([Loop("l", 200, [Probe()])], LockstepPacer(sim, advance, RealtimePacer(real, spin_ns=1_500_000)))
+    asyncio.run(ex.run(duration_ns=20 * period))
+    lateness = sorted(wall - (first_advance[0] + t_ns) for t_ns, wall in starts[1:])
+    # Stepped after the wake, every tick would start the 2 ms step late.
+    assert lateness[len(lateness) // 2] < step_cost // 2
