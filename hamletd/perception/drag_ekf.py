@@ -24,7 +24,7 @@ import struct
 import numpy as np
 from hamletd.core.flight_numerics import State
 from hamletd.perception.drag_law import rk4_step_scalar
-from hamletd.perception.sym3 import Sym3, adjugate, quadratic_form
+from hamletd.perception.sym3 import adjugate, quadratic_form
 
 IDENTITY_7 = np.eye(7)
 MAX_SUBSTEP_S = 0.01  # longer gaps are bridged in substeps so the linearisation stays valid
@@ -117,20 +117,14 @@ class DragEKF:
             self.x[:6] = rk4_step_scalar(x, y, z, vx, vy, vz, h, 1.0 / k)
             self.P = np.dot(np.dot(phi, self.P), phi.T) + q  # np.dot: less dispatch than @, same BLAS result
 
-    def _innovation_adjugate(self, R: np.ndarray) -> tuple[Sym3, float]:
-        """Adjugate and determinant of the innovation covariance S = P_pp + R, in plain floats: the
-        gate needs it for every candidate and the update once a frame, where numpy's 3x3 solve or
-        inverse costs several times the arithmetic (np.linalg.inv ~14 us, this ~3 us)."""
+    def gate_distance_sq(self, z: np.ndarray, R: np.ndarray) -> float:
+        """Squared Mahalanobis distance of a position measurement from the prediction (plain floats:
+        it runs for every candidate, and numpy's 3x3 solve costs several times the arithmetic)."""
         (p00, p01, p02), (_, p11, p12), (_, _, p22) = self.P[:3, :3].tolist()
         (r00, r01, r02), (_, r11, r12), (_, _, r22) = R.tolist()
         adj, det = adjugate((p00 + r00, p11 + r11, p22 + r22, p01 + r01, p02 + r02, p12 + r12))
         if det == 0.0:
             raise np.linalg.LinAlgError("singular innovation covariance")
-        return adj, det
-
-    def gate_distance_sq(self, z: np.ndarray, R: np.ndarray) -> float:
-        """Squared Mahalanobis distance of a position measurement from the prediction."""
-        adj, det = self._innovation_adjugate(R)
         zx, zy, zz = z.tolist()
         px, py, pz = self.x[:3].tolist()
         return quadratic_form(adj, zx - px, zy - py, zz - pz) / det
@@ -138,12 +132,8 @@ class DragEKF:
     def fuse(self, z: np.ndarray, R: np.ndarray) -> None:
         """Measurement update with a position z (world frame) of covariance R; k kept physical."""
         P = self.P
-        (a00, a11, a22, a01, a02, a12), det = self._innovation_adjugate(R)
-        d = 1.0 / det
-        # flat, then reshaped, like every small matrix here: nested rows cost numpy ~0.7 us more
-        S_inv = np.array((a00 * d, a01 * d, a02 * d, a01 * d, a11 * d, a12 * d, a02 * d, a12 * d, a22 * d)).reshape(3, 3)
         self.y = z - self.x[:3]
-        K = np.dot(P[:, :3], S_inv)
+        K = np.dot(P[:, :3], np.linalg.inv(P[:3, :3] + R))
         self.x = self.x + np.dot(K, self.y)
         I_KH = IDENTITY_7.copy()
         I_KH[:, :3] -= K
