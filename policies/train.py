@@ -316,10 +316,10 @@ class Trainer:
             if rl.target_kl is not None and losses["kl_approx"].item() > 1.5 * rl.target_kl:
                 stopped_early = True
                 break
-            # In RL, J_SUP pulls the mean toward pi^_PM; the spread stays PPO's (J_SUP's gradient on it
-            # would drive it back to the imitation error, i.e. to jerky exploration).
+            # In RL, J_SUP pulls the mean toward pi^_PM; unless rl.sup_spread, the spread stays PPO's
+            # (J_SUP's gradient on it drives it back to the imitation error, i.e. to jerky exploration).
             loc, scale = self.agent.head(mb[OBS])
-            sup = j_sup(IndependentNormal(loc, scale.detach()), mb["teacher_action"], mb["label_valid"])
+            sup = j_sup(IndependentNormal(loc, scale if rl.sup_spread else scale.detach()), mb["teacher_action"], mb["label_valid"])
             loss = losses["loss_objective"] + losses["loss_critic"] - lam * sup
             if "loss_entropy" in losses.keys():
                 loss = loss + losses["loss_entropy"]
