@@ -11,10 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 from hamletd.core.flight_numerics import State, hermite_crossing
-from hamletd.perception.drag_law import drag_step_size, rk4_step, rk4_step_scalar
+from hamletd.perception.drag_law import MAX_STEP_S, MIN_STEP_S, STEP_DRAG_FRACTION, drag_step_size, rk4_step, rk4_step_scalar
 
 
 @dataclass(frozen=True)
@@ -38,17 +40,23 @@ def landing_and_hit(s: State, aero_length: float, hit_height: float, t_max: floa
     if s[2] <= 0.0:
         return None, None
     t = 0.0
+    # The state in locals and drag_step_size written out (same arithmetic): a flight is 12-40 steps
+    # every frame, and the calls and tuple indexing around each ~1.6 us step cost ~10% of the search.
+    drag_span = STEP_DRAG_FRACTION * aero_length
+    x, y, z, vx, vy, vz = s
     while t < t_max:
-        h = drag_step_size(s, aero_length)
-        nxt = rk4_step_scalar(*s, h, aero_length)
-        if hit_searching and s[2] > hit_height >= nxt[2]:
-            event = _crossing_event(s, nxt, t, h, hit_height, aero_length)
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        h = MAX_STEP_S if speed * MAX_STEP_S <= drag_span else max(drag_span / speed, MIN_STEP_S)
+        nxt = rk4_step_scalar(x, y, z, vx, vy, vz, h, aero_length)
+        next_z = nxt[2]
+        if hit_searching and z > hit_height >= next_z:
+            event = _crossing_event((x, y, z, vx, vy, vz), nxt, t, h, hit_height, aero_length)
             # The descending pass happens once: on the opponent's half there is no hit for us.
             hit = event if event.state[0] < 0.0 else None
             hit_searching = False
-        if nxt[2] <= 0.0:
-            return _crossing_event(s, nxt, t, h, 0.0, aero_length), hit
-        s = nxt
+        if next_z <= 0.0:
+            return _crossing_event((x, y, z, vx, vy, vz), nxt, t, h, 0.0, aero_length), hit
+        x, y, z, vx, vy, vz = nxt
         t += h
     return None, hit
 
