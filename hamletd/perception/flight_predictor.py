@@ -4,6 +4,11 @@ theta is the EKF's estimate of the current flight: its state at the last frame a
 the flight is integrated forward (flight_events.py) to the first floor contact and to where the
 descending shuttle passes the hitting height H_b on the robot's half. Once the shuttle is already
 below H_b and descending, p_h lies in the past of the fitted flight, and is found by integrating back.
+
+Cost: the whole remaining flight is integrated again every tick with a new frame (12-40 RK4 steps,
+about a quarter of the perception stage's time). Early in a flight theta moves little from frame to
+frame, so running this every second or third frame (or only once n_fused grew) would cut that share
+with little loss; it is not done because it changes what control sees at each tick.
 """
 
 from __future__ import annotations
