@@ -166,7 +166,8 @@ class SimArm(_SimDevice, ArmInterface):
 
     def write(self, t_ns: int, command: ArmCommand) -> None:
         qd = np.asarray(command.qd, dtype=float)
-        if qd.shape != (NUM_JOINTS,) or not np.isfinite(qd).all():
+        # math.isfinite on the floats: np.isfinite(...).all() costs several times more on five
+        if qd.shape != (NUM_JOINTS,) or not all(map(math.isfinite, qd.tolist())):
             raise ValueError(f"sim arm: expected {NUM_JOINTS} finite joint velocities, got {command.qd!r}")
         for name in ("p_des", "v_des", "tau_ff"):
             values = getattr(command, name)

@@ -53,6 +53,7 @@ class MitArmPlant:
         self._client, self._body = client, body
         self._all_idx, self._arm_idx = all_idx, arm_idx
         self._n_chassis = len(all_idx) - len(arm_idx)
+        self._mass_rows = range(self._n_chassis, len(all_idx))  # the arm joints' rows of the mass matrix
         joints = config.drivers.arm.joints
         self._gains = [(j.kp, j.kd) for j in joints]
         self._velocity_kd = [j.velocity_kd for j in joints]
@@ -97,18 +98,16 @@ class MitArmPlant:
         tau = p.calculateInverseDynamics(self._body, q, v, self._zeros, physicsClientId=self._client)
         return list(tau[self._n_chassis:])
 
-    def drive(self, raw: tuple, t_ns: int, dt: float) -> None:
-        """Set this robot step's joint torques (pybullet steps after)."""
+    def torques(self, raw: tuple, t_ns: int, dt: float) -> list[float]:
+        """This robot step's joint torques, for pybullet to apply over the step."""
         q = [s[0] for s in raw]
         mass = p.calculateMassMatrix(self._body, q, physicsClientId=self._client)
         bias = self._bias(raw, q=q)
         n = self._n_chassis
-        torques = []
-        for j, (motor, state) in enumerate(zip(self.motors, raw[n:])):
-            v = state[1]
-            _, _, tau = motor.advance(t_ns, dt, state[0], v, mass[n + j][n + j], bias[j] + self._damping[j] * v)
-            torques.append(tau)
-        p.setJointMotorControlArray(self._body, self._arm_idx, p.TORQUE_CONTROL, forces=torques, physicsClientId=self._client)
+        return [
+            motor.advance(t_ns, dt, position, velocity, mass[i][i], g + damping * velocity)[2]
+            for motor, (position, velocity, _, _), i, g, damping in zip(self.motors, raw[n:], self._mass_rows, bias, self._damping)
+        ]
 
     def sensed(self, raw: tuple) -> tuple[list[float], list[float]]:
         """What the motors report: position through the gear's gap and encoder, their torque

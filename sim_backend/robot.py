@@ -234,12 +234,16 @@ class SimRobot:
             return
         raw = self._raw
         c = self._client
+        arm_torques = None
         if self._mit is not None:
-            self._mit.drive(raw, t_ns, dt)
+            arm_torques = self._mit.torques(raw, t_ns, dt)
         elif self.arm_mode == "velocity":
             self._drive_arm(raw, dt)
         efforts = self.drive.efforts(self._chassis_cmd, raw[0][1], raw[1][1], raw[2][1], raw[2][0], dt)
-        p.setJointMotorControlArray(self.body, self._chassis_idx, p.TORQUE_CONTROL, forces=efforts, physicsClientId=c)
+        if arm_torques is None:
+            p.setJointMotorControlArray(self.body, self._chassis_idx, p.TORQUE_CONTROL, forces=efforts, physicsClientId=c)
+        else:  # chassis and arm torque-driven alike: one call sets them all
+            p.setJointMotorControlArray(self.body, self._all_idx, p.TORQUE_CONTROL, forces=efforts + arm_torques, physicsClientId=c)
         if self._impulse is not None:
             impulse, point = self._impulse
             self._impulse = None
@@ -313,11 +317,10 @@ class SimRobot:
         return self._raw[0][0], self._raw[1][0]
 
     def arm_state(self) -> ArmState:
-        state = _arm_state(self._published, self.state_ns)
         if self._published_sensed is not None:  # mit: what the motors report, not pybullet's joint
             q, tau = self._published_sensed
-            state = ArmState(t_ns=state.t_ns, q=np.array(q), qd=state.qd, tau=np.array(tau))
-        return state
+            return ArmState(t_ns=self.state_ns, q=np.array(q), qd=np.array([s[1] for s in self._published[3:]]), tau=np.array(tau))
+        return _arm_state(self._published, self.state_ns)
 
     def true_arm_state(self) -> ArmState:
         """pybullet's arm now, which readers may not see yet (privileged truth): the true angles in
