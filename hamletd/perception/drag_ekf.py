@@ -9,11 +9,11 @@ well behaved for an unknown L. White acceleration noise covers model error, and 
 the post-stroke turnover, where the drag law does not hold, so that those frames are forgotten
 rather than bias the fit.
 
-The measurement update is filterpy's ``kalman.update`` (Joseph form) written out for H = [I3 0]:
-H P H^T, P H^T and K H are slices and a padded K, which gives the same numbers without filterpy's
-argument handling and its 7x3 products by H (about half the update's cost), and without importing
-filterpy, whose package __init__ pulls in scipy.stats (seconds of start-up). The propagation is
-nonlinear (RK4), so filterpy's ExtendedKalmanFilter class never fitted either.
+The measurement update is filterpy's (Joseph form). filterpy's ExtendedKalmanFilter class is not
+used: its per-call copies cost ~45 us a frame against ~17 us for the same update through
+``filterpy.kalman.update``, and the propagation here is nonlinear (RK4) anyway. (Written out for
+H = [I3 0] the update is ~15 us cheaper and spares filterpy's import, whose package pulls in
+scipy.stats, ~1.8 s of start-up; the library is kept: it is the project's Kalman filter.)
 """
 
 from __future__ import annotations
@@ -22,11 +22,13 @@ import math
 import struct
 
 import numpy as np
+from filterpy.kalman import update as kalman_update
+
 from hamletd.core.flight_numerics import State
 from hamletd.perception.drag_law import rk4_step_scalar
 from hamletd.perception.sym3 import adjugate, quadratic_form
 
-IDENTITY_7 = np.eye(7)
+H_POSITION = np.hstack([np.eye(3), np.zeros((3, 4))])
 MAX_SUBSTEP_S = 0.01  # longer gaps are bridged in substeps so the linearisation stays valid
 _PACK_7X7 = struct.Struct("49d").pack
 
@@ -131,11 +133,6 @@ class DragEKF:
 
     def fuse(self, z: np.ndarray, R: np.ndarray) -> None:
         """Measurement update with a position z (world frame) of covariance R; k kept physical."""
-        P = self.P
         self.y = z - self.x[:3]
-        K = np.dot(P[:, :3], np.linalg.inv(P[:3, :3] + R))
-        self.x = self.x + np.dot(K, self.y)
-        I_KH = IDENTITY_7.copy()
-        I_KH[:, :3] -= K
-        self.P = np.dot(np.dot(I_KH, P), I_KH.T) + np.dot(np.dot(K, R), K.T)
+        self.x, self.P = kalman_update(self.x, self.P, z, R, H_POSITION)
         self.x[6] = min(max(self.x.item(6), self._k_min), self._k_max)
