@@ -175,7 +175,8 @@ def test_realtime_lockstep_steps_the_simulator_before_sleeping_so_ticks_start_on
 
     def advance(t_ns):  # a simulator interval that costs 2 ms of real time
         now = real.now_ns()
-        first_advance[:] = first_advance or [now]
+        if not first_advance:
+            first_advance.append(now)
         while real.now_ns() < now + step_cost:
             pass
         sim.set(t_ns)

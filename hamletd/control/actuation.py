@@ -234,8 +234,8 @@ class ArmActuation:
         limits = limits if limits is not None else arm_limits(urdf)
         # Plain floats per joint: five-element numpy calls cost more than the arithmetic (every tick).
         self._lower, self._upper = limits.lower.tolist(), limits.upper.tolist()
-        self._velocity = limits.velocity.tolist()
-        self._effort = limits.effort.tolist()
+        self._velocity, self._reverse_velocity = limits.velocity.tolist(), (-limits.velocity).tolist()
+        self._effort, self._reverse_effort = limits.effort.tolist(), (-limits.effort).tolist()
         self._target: list[float] | None = None
         self._last_qd = [0.0] * NUM_JOINTS
         self._holding = False
@@ -249,7 +249,7 @@ class ArmActuation:
     def command(self, q: np.ndarray, qd: np.ndarray) -> ArmCommand:
         """The actuator command for the velocity command ``qd`` with the arm measured at ``q``."""
         q_ = _floats(q)
-        qd_ = [min(max(v, -limit), limit) for v, limit in zip(_floats(qd), self._velocity)]
+        qd_ = _clipped(_floats(qd), self._reverse_velocity, self._velocity)
         if self._target is None:
             self.reset(q)
         assert self._target is not None
@@ -265,7 +265,7 @@ class ArmActuation:
         self._target = target
         accel = [(v - last) / period for v, last in zip(qd_, self._last_qd)]
         self._last_qd = qd_
-        tau_ff = [min(max(tau, -limit), limit) for tau, limit in zip(self.dynamics.torques(q_, qd_, accel), self._effort)]
+        tau_ff = _clipped(self.dynamics.torques(q_, qd_, accel), self._reverse_effort, self._effort)
         qd_array = np.array(qd_)
         return ArmCommand(qd=qd_array, p_des=np.array(target), v_des=qd_array.copy(), tau_ff=np.array(tau_ff))
 

@@ -119,10 +119,14 @@ def rk4_step_planar(s: PlanarState, h: float, inv_l: float) -> PlanarState:
 def drag_step_size(s: State, aero_length: float) -> float:
     """A step a fixed fraction of the drag time scale L/|v| (accuracy argued in the module doc)."""
     _, _, _, vx, vy, vz = s
-    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-    if speed * MAX_STEP_S <= STEP_DRAG_FRACTION * aero_length:
+    return step_for_speed(math.sqrt(vx * vx + vy * vy + vz * vz), STEP_DRAG_FRACTION * aero_length)
+
+
+def step_for_speed(speed: float, drag_span: float) -> float:
+    """``drag_step_size`` at ``speed`` with ``drag_span`` = STEP_DRAG_FRACTION x L precomputed."""
+    if speed * MAX_STEP_S <= drag_span:
         return MAX_STEP_S
-    return max(STEP_DRAG_FRACTION * aero_length / speed, MIN_STEP_S)
+    return max(drag_span / speed, MIN_STEP_S)
 
 
 def propagate(s: State, duration: float, aero_length: float) -> State:

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from hamletd.core.flight_numerics import State, hermite_crossing
-from hamletd.perception.drag_law import MAX_STEP_S, MIN_STEP_S, STEP_DRAG_FRACTION, drag_step_size, rk4_step, rk4_step_scalar
+from hamletd.perception.drag_law import STEP_DRAG_FRACTION, drag_step_size, rk4_step, rk4_step_scalar, step_for_speed
 
 
 @dataclass(frozen=True)
@@ -40,13 +40,12 @@ def landing_and_hit(s: State, aero_length: float, hit_height: float, t_max: floa
     if s[2] <= 0.0:
         return None, None
     t = 0.0
-    # The state in locals and drag_step_size written out (same arithmetic): a flight is 12-40 steps
-    # every frame, and the calls and tuple indexing around each ~1.6 us step cost ~10% of the search.
+    # The state in locals and the drag span computed once: a flight is 12-40 steps every frame, and
+    # the calls and tuple indexing around each ~1.6 us step cost ~10% of the search.
     drag_span = STEP_DRAG_FRACTION * aero_length
     x, y, z, vx, vy, vz = s
     while t < t_max:
-        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-        h = MAX_STEP_S if speed * MAX_STEP_S <= drag_span else max(drag_span / speed, MIN_STEP_S)
+        h = step_for_speed(math.sqrt(vx * vx + vy * vy + vz * vz), drag_span)
         nxt = rk4_step_scalar(x, y, z, vx, vy, vz, h, aero_length)
         next_z = nxt[2]
         if hit_searching and z > hit_height >= next_z:
