@@ -110,10 +110,11 @@ def test_wheel_speeds_are_scaled_down_together(rig):
     r = rig()
     active(r)
     r.tick((20.0, 5.0, 0.0))
-    wait_for(lambda: max(abs(n.input_vel) for n in r.nodes) > 1)
+    kinematic = r.chassis._kinematics.wheel_speeds([20.0, 5.0, 0.0])
+    # The nodes take their commands one frame at a time: wait until every wheel that turns has its own.
+    wait_for(lambda: all(n.input_vel != 0.0 for n, k in zip(r.nodes, kinematic) if k != 0.0))
     speeds = np.array([n.input_vel for n in r.nodes])
     assert np.max(np.abs(speeds)) == pytest.approx(15.0, rel=1e-5)
-    kinematic = r.chassis._kinematics.wheel_speeds([20.0, 5.0, 0.0])
     assert speeds / np.max(np.abs(speeds)) == pytest.approx(kinematic / np.max(np.abs(kinematic)), rel=1e-5)
 
 
