@@ -190,7 +190,15 @@ class CanChannel:
         if msg.is_error_frame:
             self._on_error_frame(msg)
             return
-        self.stats.rx_frames += 1
+        try:
+            self._dispatch(msg, t_ns)
+        finally:
+            # Counted once the handlers have run: whoever waits on the count sees their effect.
+            self.stats.rx_frames += 1
+            with self._arrived:
+                self._arrived.notify_all()
+
+    def _dispatch(self, msg: can.Message, t_ns: int) -> None:
         if msg.is_remote_frame or msg.is_extended_id:
             return  # requests (our own, looped back) and 29-bit traffic belong to no handler here
         handlers = self._handlers.get(msg.arbitration_id)
@@ -206,8 +214,6 @@ class CanChannel:
             except Exception:  # a bug in one handler must not end reception for the others
                 self.stats.bad_frames += 1
                 log.exception("CAN %s: handler failed on id %#05x", self.name, msg.arbitration_id)
-        with self._arrived:
-            self._arrived.notify_all()
 
     def _refuse(self, arbitration_id: int, data: bytes, reason: str) -> None:
         self.stats.bad_frames += 1

@@ -28,6 +28,7 @@ class JogResult:
     end_q: float
     fault: str | None
     ticks: int
+    skipped: int  # releases a late tick ran past (a loaded machine)
 
 
 class JogStage(Stage):
@@ -74,9 +75,10 @@ class JogStage(Stage):
 def jog(arm: ArmInterface, pacer: Pacer, joint: int, velocity: float, duration_ns: int, rate_hz: float) -> JogResult:
     """Run the jog on an activated arm; the caller deactivates and closes it."""
     stage = JogStage(arm, joint, velocity, duration_ns)
-    executive = Executive([Loop("jog", rate_hz, [stage])], pacer)
+    loop = Loop("jog", rate_hz, [stage])
+    executive = Executive([loop], pacer)
     stage.executive = executive
     # One tick past the end, so the last command sent is zero velocity.
     asyncio.run(executive.run(duration_ns + int(NS_PER_S / rate_hz) + 1))
     start_q = stage.start_q if stage.start_q is not None else stage.end_q
-    return JogResult(joint, start_q, stage.end_q, stage.fault, stage.ticks)
+    return JogResult(joint, start_q, stage.end_q, stage.fault, stage.ticks, loop.stats.overruns)

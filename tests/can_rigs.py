@@ -16,6 +16,34 @@ def wait_for(predicate, timeout_s=2.0):
         time.sleep(0.0005)
 
 
+class BusWatch:
+    """Counts, rather than times, the traffic between a driver's channel and its emulator host on one
+    virtual bus, so that a tick reads exactly the answers of its own time however loaded the machine:
+    `wait()` returns once the host has handled every frame the channel sent (answers, and the periodic
+    frames then due, sent) and the channel has handled every frame the host sent."""
+
+    def __init__(self, channel, host, quiet_s=0.05):
+        # Frames the host sent before the channel opened never reach it. Counted once, on a quiet bus:
+        # nothing moves the manual clock meanwhile, so the host only answers, and it has answered all.
+        last, since = None, time.monotonic()
+        while True:
+            counts = (channel.stats.tx_frames, host.frames_heard, host.frames_sent, channel.stats.rx_frames)
+            if counts != last:
+                last, since = counts, time.monotonic()
+            elif time.monotonic() - since >= quiet_s and host.frames_heard >= channel.stats.tx_frames:
+                break
+            time.sleep(0.001)
+        self.channel, self.host = channel, host
+        self.lost = host.frames_sent - channel.stats.rx_frames
+
+    def settled(self):
+        # Left to right: once the host has heard everything, its frames_sent includes every answer.
+        return self.host.frames_heard >= self.channel.stats.tx_frames and self.channel.stats.rx_frames + self.lost >= self.host.frames_sent
+
+    def wait(self):
+        wait_for(self.settled)
+
+
 def configure_on_manual_clock(clock, devices, step_ns):
     """configure() each device while the manual clock moves on by ``step_ns`` every 2 ms of wall
     time: configure waits for replies and heartbeats, which the emulators send as time passes."""

@@ -7,7 +7,7 @@ import uuid
 import numpy as np
 import pytest
 
-from can_rigs import rig_fixture, wait_for
+from can_rigs import BusWatch, rig_fixture, wait_for
 from drivers.arm.mit_arm import MitArm
 from drivers.can_channel import CanChannel
 from drivers.can_error_frames import BUS_OFF, RESTARTED
@@ -41,16 +41,17 @@ class Rig:
         self.motors = self.robot.motors
         self.channel = CanChannel("virtual", name, clock)
         self.arm = MitArm(self.config.arm, self.channel, clock, limits=limits)
+        self.watch = None
 
     def tick(self, qd=(0.0,) * 5, dt_ms=5.0):
-        """Advance the clock, write, wait for every answering motor, read."""
+        """Advance the clock, write, wait until every answer is in, read."""
+        if self.watch is None:  # the channel opens in configure()
+            self.watch = BusWatch(self.channel, self.host)
         if self.clock.is_manual:
             self.clock.advance(int(dt_ms * 1e6))
-        answering = sum(not m.silent and (m.enabled or not m.needs_enable_to_reply) for m in self.motors)
-        before = self.channel.stats.rx_frames
         t = self.clock.now_ns()
         self.arm.write(t, ArmCommand(np.array(qd, dtype=float)))
-        wait_for(lambda: self.channel.stats.rx_frames >= before + answering)
+        self.watch.wait()
         return self.arm.read(t)
 
     def close(self):

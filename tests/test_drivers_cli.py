@@ -122,9 +122,10 @@ def test_jog_moves_one_joint_slowly(cli, virtual_robot, capsys):
     assert all(m.position == 0.0 for i, m in enumerate(robot.motors) if i != 2)  # held still
     wait_for(lambda: robot.motors[2].mode_changes == ["enable", "disable"])  # the emulator's thread takes the last frame
     out = capsys.readouterr().out
-    # 0.4 s at 200 Hz: 80-odd ticks, one or two fewer where the real clock skipped an overrun release
+    # 0.4 s at 200 Hz: 80-odd releases, each run or skipped by a late tick (a loaded machine)
     ticks = int(out.split(" rad in ")[1].split()[0])
-    assert out.startswith("joint 2 (elbow_pitch): ") and 78 <= ticks <= 89
+    skipped = int(out.split(" Hz (")[1].split()[0]) if "releases skipped" in out else 0
+    assert out.startswith("joint 2 (elbow_pitch): ") and 78 <= ticks + skipped <= 89
 
 
 def test_jog_stops_on_a_fault(cli, virtual_robot, capsys):

@@ -95,7 +95,7 @@ def test_executive_drives_the_emulated_robot():
 
         assert arm_stage.faults == [] and chassis_stage.faults == []
         assert all(loop.stats.errors == 0 for loop in loops)
-        assert loops[0].stats.ticks >= 280  # 1.5 s at 200 Hz: releases an overrun skips (a loaded machine) cost a few
+        assert loops[0].stats.ticks + loops[0].stats.overruns >= 295  # 1.5 s at 200 Hz, each release run or skipped
         assert np.abs(arm_stage.last.q - ARM_TARGET).max() < 0.03
         motor_q = np.array([m.position for m in robot.motors])  # the emulated rotors agree
         assert np.abs(motor_q - ARM_TARGET).max() < 0.03

@@ -12,7 +12,7 @@ import uuid
 import numpy as np
 import pytest
 
-from can_rigs import configure_on_manual_clock, rig_fixture, wait_for
+from can_rigs import BusWatch, configure_on_manual_clock, rig_fixture, wait_for
 from drivers.arm.mit_arm import MitArm
 from drivers.can_channel import channels_for
 from drivers.can_error_frames import BUS_OFF, CONTROLLER, RESTARTED
@@ -51,10 +51,7 @@ class Rig:
 
     def __init__(self, clock):
         name = f"faults-{uuid.uuid4().hex[:8]}"
-        # Polled encoder estimates: every chassis write gets an answer from every node, so a tick can
-        # wait for exactly its frames.
-        config = HamletConfig().with_overrides(drivers={"interface": "virtual", "arm_channel": name, "chassis_channel": name,
-                                                        "chassis": {"poll_encoder_estimates": True}})
+        config = HamletConfig().with_overrides(drivers={"interface": "virtual", "arm_channel": name, "chassis_channel": name})
         self.clock = clock
         self.channel, _ = channels_for(config.drivers, clock)
         self.robot = emulate_robot(config.drivers, config.chassis.active.wheels, clock)
@@ -69,6 +66,7 @@ class Rig:
         self.chassis_stages = [ChassisReadStage(self.chassis, self.board, self.telemetry),
                                ActuatorGuard("chassis_guard", self.chassis, self.board, self.monitor)]
         self._configure()
+        self.watch = BusWatch(self.channel, self.host)
         self.n = 0
         for _ in range(30):  # activation, closed-loop control confirmed by a heartbeat
             self.tick()
@@ -81,7 +79,6 @@ class Rig:
     def tick(self):
         """One control tick (and a chassis tick every other one): command as the control stages
         do while running, wait for the answers of that time, then the daemon's stages."""
-        before = self.channel.stats.rx_frames  # before time moves: the nodes' cyclic frames follow it
         self.clock.advance(TICK_NS)
         t = self.clock.now_ns()
         running = self.board.mode == "run"
@@ -89,9 +86,7 @@ class Rig:
         chassis_tick = self.n % 2 == 0
         if chassis_tick:
             self.chassis.write(t, ChassisCommand(1.0 if running else 0.0, 0.0, 0.0))
-        expected = sum(not m.silent and (m.enabled or not m.needs_enable_to_reply) for m in self.motors)
-        expected += sum(not n.silent for n in self.nodes) if chassis_tick else 0
-        wait_for(lambda: self.channel.stats.rx_frames >= before + expected)
+        self.watch.wait()
         for stage in self.arm_stages:
             stage.step(t)
         if chassis_tick:

@@ -46,6 +46,7 @@ class EmulatorHost:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.frames_sent = 0
+        self.frames_heard = 0  # counted after the answer and the periodic frames then due are sent
 
     def start(self) -> "EmulatorHost":
         self.step(self.clock.now_ns())
@@ -101,3 +102,5 @@ class EmulatorHost:
             if msg is not None:
                 self.handle(msg)
             self.step(self.clock.now_ns())
+            if msg is not None:
+                self.frames_heard += 1

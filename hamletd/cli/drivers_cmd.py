@@ -138,7 +138,8 @@ def run_jog(args: argparse.Namespace) -> int:
         arm.deactivate()
         arm.close()
     print(f"joint {joint} ({JOINT_NAMES[joint]}): {result.start_q:+.3f} -> {result.end_q:+.3f} rad "
-          f"in {result.ticks} ticks at {config.loops.control_hz:g} Hz")
+          f"in {result.ticks} ticks at {config.loops.control_hz:g} Hz"
+          + (f" ({result.skipped} releases skipped by late ticks)" if result.skipped else ""))
     if result.fault is not None:
         sys.stderr.write(f"hamletd: jog stopped on fault: {result.fault}\n")
         return 1
