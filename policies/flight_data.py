@@ -72,7 +72,7 @@ class Flight:
 
 def landing_of(position, velocity, aero_length_m: float) -> tuple[float, float] | None:
     """Where the drag-law flight from this launch first reaches the floor (None: not in 15 s)."""
-    states = sample_states(np.array([*position, *velocity], dtype=float), aero_length_m, _LANDING_DT, _LANDING_STEPS)
+    states = sample_states(np.array([*position, *velocity], dtype=float), aero_length_m, _LANDING_DT, _LANDING_STEPS, until_floor=True)
     z = states[:, 2]
     below = np.flatnonzero(z <= 0.0)
     if below.size == 0 or below[0] == 0:

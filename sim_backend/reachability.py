@@ -28,21 +28,48 @@ from sim_backend.shuttle import CORK_RADIUS_M, ShuttleFlight
 
 GHOST_STEP_S = 1e-3  # the ghost flight's steps (the physics grid's own at the default 1 kHz)
 GHOST_HORIZON_S = 6.0  # longer than any incoming flight
+GHOST_LEAD_S = 0.05  # how far the ghost of a launch keeps ahead of the real flight
 _STRINGS_MARGIN_M = max(RACKET_HEAD_SEMI_AXES) + CORK_RADIUS_M
+
+
+class GhostFlight:
+    """A ghost copy of a flight at its launch, stepped to its first floor contact bit for bit as
+    ``true_flight`` steps it, but a little at a time (``keep_up``) as the real flight goes on: done
+    in one go at the launch, its 2,000-6,000 steps stalled the simulator 30-60 ms, which a real-time
+    run (``--sim --realtime``, the soak) pays as a cascade of late ticks."""
+
+    def __init__(self, flight: ShuttleFlight, horizon_s: float = GHOST_HORIZON_S) -> None:
+        self._ghost = flight.copy()
+        self._t0 = self._ghost.t
+        self._horizon_s = horizon_s
+        self._times, self._states = [0.0], [self._ghost.state]
+        self._done = False
+
+    def keep_up(self, elapsed_s: float) -> None:
+        """Step until the ghost is ``GHOST_LEAD_S`` ahead of ``elapsed_s`` since the launch (or down)."""
+        self._step_until(elapsed_s + GHOST_LEAD_S)
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        """(times since the launch (n,), states (n, 6)) to the first floor contact."""
+        self._step_until(np.inf)
+        return np.array(self._times), np.array(self._states, dtype=float)
+
+    def _step_until(self, elapsed_s: float) -> None:
+        ghost, t0 = self._ghost, self._t0
+        while not self._done and ghost.t - t0 < elapsed_s:
+            if ghost.advance(GHOST_STEP_S) and ghost.t - t0 < self._horizon_s:
+                self._times.append(ghost.t - t0)
+                self._states.append(ghost.state)
+                continue
+            if ghost.landing is not None:
+                self._times.append(ghost.t - t0)
+                self._states.append(ghost.state)
+            self._done = True
 
 
 def true_flight(flight: ShuttleFlight, horizon_s: float = GHOST_HORIZON_S) -> tuple[np.ndarray, np.ndarray]:
     """(times since now (n,), states (n, 6)) of a ghost copy of ``flight`` to its first floor contact."""
-    ghost = flight.copy()
-    t0 = ghost.t
-    times, states = [0.0], [ghost.state]
-    while ghost.advance(GHOST_STEP_S) and ghost.t - t0 < horizon_s:
-        times.append(ghost.t - t0)
-        states.append(ghost.state)
-    if ghost.landing is not None:
-        times.append(ghost.t - t0)
-        states.append(ghost.state)
-    return np.array(times), np.array(states, dtype=float)
+    return GhostFlight(flight, horizon_s).finish()
 
 
 class ReachabilityOracle:
@@ -66,8 +93,9 @@ class ReachabilityOracle:
             )
         return ok
 
-    def reachable(self, flight: ShuttleFlight, chassis_xy: tuple[float, float], chassis_v: tuple[float, float] = (0.0, 0.0)) -> bool:
-        """Whether the flight just launched (``flight`` at its launch) is reachable by a chassis at
-        ``chassis_xy`` moving at ``chassis_v`` at that moment."""
-        times, states = true_flight(flight)
+    def reachable(self, flight: ShuttleFlight | GhostFlight, chassis_xy: tuple[float, float], chassis_v: tuple[float, float] = (0.0, 0.0)) -> bool:
+        """Whether the flight just launched (``flight`` at its launch, or its ghost taken then) is
+        reachable by a chassis at ``chassis_xy`` moving at ``chassis_v`` at that moment."""
+        ghost = flight if isinstance(flight, GhostFlight) else GhostFlight(flight)
+        times, states = ghost.finish()
         return bool(self.reachable_points(times, states, np.asarray(chassis_xy, dtype=float), np.asarray(chassis_v, dtype=float)).any())

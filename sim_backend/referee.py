@@ -22,7 +22,7 @@ from hamletd.core.truth import ShuttlePhase
 from sim_backend.opponent import Opponent, ReturnSample, Shot, Strike
 from sim_backend.outcomes import ServeOutcome, classify
 from sim_backend.physics_stepper import PhysicsStepper, ShuttleStep
-from sim_backend.reachability import ReachabilityOracle
+from sim_backend.reachability import GhostFlight, ReachabilityOracle
 from sim_backend.scenarios import ServeRequest
 from sim_backend.serving_machine import Launch, ServingMachine
 from sim_backend.shuttle import ShuttleFlight
@@ -59,7 +59,7 @@ class _Shot:
 
     __slots__ = (
         "launch", "flight_id", "t0_ns", "rally", "shot", "hit_flight_t", "hit_t_ns", "return_speed", "closest",
-        "judged", "would_land", "body_contact", "reachable", "strike",
+        "judged", "would_land", "body_contact", "ghost", "ghost_chassis", "strike",
     )
 
     def __init__(self, launch: Launch, flight_id: int, t0_ns: int, rally: int, shot: int) -> None:
@@ -76,7 +76,10 @@ class _Shot:
         self.would_land: WouldLand | None = None  # if it is playable
         self.strike: Strike | None = None  # where the opponent will take the return
         self.body_contact = False
-        self.reachable: bool | None = None  # judged at the serve's launch (SPEC reachable)
+        # SPEC reachable, of a serve: its true flight from the launch (stepped as the real one goes
+        # on, judged with the outcome) against the chassis (x, y, vx, vy) at the launch.
+        self.ghost: GhostFlight | None = None
+        self.ghost_chassis: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
 class Referee:
@@ -157,26 +160,34 @@ class Referee:
         if launch is not None:
             flight_id = self._physics.launch(launch.state, launch.aero_length_m, launch.traits, launch.wobble)
             self._shot = _Shot(launch, flight_id, t_ns, self._rallies, 0)
-            self._shot.reachable = self._reachable_now()
+            self._shot.ghost, self._shot.ghost_chassis = self._launch_ghost()
             self._rallies += 1
             serve, self._serve = self._serve, None
             if serve is not None and self._opponent is not None:
                 self._record_opponent_shot(self._shot, serve, launch.state[:3], t_ns)
 
-    def _reachable_now(self) -> bool:
-        """The launch just made, from the state the robot starts it in: home at rest for
-        independent trials (whatever the strategy did, or the parked robot of ``none``), else
-        where the robot truly is."""
+    def _launch_ghost(self) -> tuple[GhostFlight, tuple[float, float, float, float]]:
+        """The launch just made and the state the robot starts it in: home at rest for independent
+        trials (whatever the strategy did, or the parked robot of ``none``), else where the robot
+        truly is."""
         flight = self._physics.flight
         assert flight is not None
         if self._home_before_each:
-            return self._reachability.reachable(flight, self._home)
+            return GhostFlight(flight), (self._home[0], self._home[1], 0.0, 0.0)
         chassis = self._physics.robot.true_chassis_state()
-        return self._reachability.reachable(flight, (chassis.x, chassis.y), (chassis.vx, chassis.vy))
+        return GhostFlight(flight), (chassis.x, chassis.y, chassis.vx, chassis.vy)
+
+    def _reachable(self, shot: _Shot) -> bool | None:
+        if shot.ghost is None:
+            return None
+        x, y, vx, vy = shot.ghost_chassis
+        return self._reachability.reachable(shot.ghost, (x, y), (vx, vy))
 
     def shuttle_moved(self, step: ShuttleStep) -> None:
         shot = self._shot
         assert shot is not None
+        if shot.ghost is not None:
+            shot.ghost.keep_up((step.step_end_ns - shot.t0_ns) / NS_PER_S)
         if step.racket_distance_m is not None:
             shot.closest = min(shot.closest, step.racket_distance_m)
         strike = step.strike
@@ -224,7 +235,7 @@ class Referee:
             rally=shot.rally,
             shot=shot.shot,
             body_contact=shot.body_contact,
-            reachable=shot.reachable,
+            reachable=self._reachable(shot),
             shot_type=launch.request.shot if shot.shot == 0 else None,  # the opponent's kinds: its own business
         )
 

@@ -1,11 +1,15 @@
 """SPEC's reachable: the physical limit (true flight after the perception delay, time-optimal
 chassis within the plant's limits, the URDF reach band), never the strategy."""
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hamletd.config import HamletConfig
-from hamletd.core.reach import chassis_times, reach_band, straight_reach
+from hamletd.core.reach import chassis_reaches, chassis_times, reach_band, straight_reach
 from hamletd.wiring.serve_bench import run_serves
 from sim_backend.reachability import ReachabilityOracle, true_flight
 from sim_backend.scenarios import Scenario
@@ -28,6 +32,24 @@ def test_the_time_optimal_chassis_from_rest_by_hand():
     # Already moving toward the target it gets there sooner; moving away, later.
     toward, away = chassis_times([0.0, 0.0], [3.0, 0.0], [1.0, 0.0], 5.0, 10.0)[0], chassis_times([0.0, 0.0], [-3.0, 0.0], [1.0, 0.0], 5.0, 10.0)[0]
     assert toward < 0.45 < away
+
+
+coordinate = st.floats(-12.0, 12.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(p0=st.tuples(coordinate, coordinate), v0=st.tuples(st.floats(-6.0, 6.0), st.floats(-6.0, 6.0)),
+       targets=st.lists(st.tuples(coordinate, coordinate), min_size=1, max_size=40),
+       max_speed=st.floats(0.5, 6.0), max_accel=st.floats(1.0, 12.0))
+def test_chassis_times_is_the_first_grid_time_that_reaches(p0, v0, targets, max_speed, max_accel):
+    """The windowed search answers exactly what trying every grid time of the horizon answers."""
+    times = np.arange(0.0, 4.0 + 0.005, 0.01)
+    k, n = len(targets), len(times)
+    ok = chassis_reaches(np.array(p0), np.array(v0), np.repeat(np.array(targets), n, axis=0), np.tile(times, k), np.zeros(k * n),
+                         max_speed, max_accel).reshape(k, n)
+    first = np.argmax(ok, axis=1)
+    expected = np.where(ok[np.arange(k), first], times[first], math.inf)
+    np.testing.assert_array_equal(chassis_times(p0, v0, targets, max_speed, max_accel), expected)
 
 
 def test_the_reach_band_is_the_urdf_arm():

@@ -168,8 +168,8 @@ def _nearest_to_racket(
     if last <= first:
         return None
     steps = int(math.ceil((last - t0) / NS_PER_S / _SAMPLE_DT))
-    states = sample_states(prediction.state0, prediction.aero_length_m, _SAMPLE_DT, steps)
-    times = t0 + np.round(np.arange(steps + 1) * _SAMPLE_DT * NS_PER_S).astype(np.int64)
+    states = sample_states(prediction.state0, prediction.aero_length_m, _SAMPLE_DT, steps, until_floor=True)
+    times = t0 + np.round(np.arange(len(states)) * _SAMPLE_DT * NS_PER_S).astype(np.int64)
     usable = (times >= first) & (states[:, 2] >= lowest) & ((states[:, 5] < 0.0) | (not descending))
     if not usable.any():
         return None
@@ -178,7 +178,7 @@ def _nearest_to_racket(
     i = int(np.argmin(dist2))
     # The closest approach between samples: vertex of the parabola through the three around i.
     frac = 0.0
-    if 0 < i < steps and np.isfinite(dist2[i - 1]) and np.isfinite(dist2[i + 1]):
+    if 0 < i < len(states) - 1 and np.isfinite(dist2[i - 1]) and np.isfinite(dist2[i + 1]):
         curvature = dist2[i - 1] - 2.0 * dist2[i] + dist2[i + 1]
         if curvature > 0.0:
             frac = float(np.clip(0.5 * (dist2[i - 1] - dist2[i + 1]) / curvature, -0.5, 0.5))
@@ -300,8 +300,8 @@ class HitSelector:
         start = (t_ns - t0) / NS_PER_S + _FROZEN_LEAD_S
         horizon = max(start, 0.0) + 3.0
         steps = int(math.ceil(horizon / _BAND_DT))
-        states = sample_states(prediction.state0, prediction.aero_length_m, _BAND_DT, steps)
-        times = np.arange(steps + 1) * _BAND_DT
+        states = sample_states(prediction.state0, prediction.aero_length_m, _BAND_DT, steps, until_floor=True)
+        times = np.arange(len(states)) * _BAND_DT
         landed = np.flatnonzero(states[:, 2] <= 0.0)
         usable = (times >= start) & (states[:, 0] < 0.0) & (states[:, 3] < 0.0)
         usable &= (states[:, 2] >= band.z_low) & (states[:, 2] <= band.z_high)

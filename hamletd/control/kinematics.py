@@ -205,6 +205,11 @@ _IK_DAMPING_SHRINK = 9.0
 _IK_DAMPING_GROW = 16.0
 _IK_MIN_DAMPING2 = 1e-8  # keeps J^T J + lambda^2 I well conditioned at a singular pose
 _IK_MAX_DAMPING2 = 1e4  # steps this damped are ~1e-4 of the gradient's: no progress left, stop
+# An unreachable target's nearest pose lies down a shallow valley: a step gaining less than this
+# share of the error is the end of it (sub-millimetre from where 40 more steps end, measured on the
+# hall serves' unreachable targets), and 40 steps at ~60 us were the control tick's longest burst.
+_IK_STALL_GAIN = 1e-3
+_IK_FALLBACK_ITERATIONS = 20
 
 
 class ArmKinematics:
@@ -354,7 +359,7 @@ class ArmKinematics:
         order = np.argsort(np.sum(((candidates - seed) / scale) ** 2, axis=1))
         best: IKSolution | None = None
         for start in [*candidates[order[:_POLISHED_CANDIDATES]], seed]:
-            solution = self.ik_dls(p_t, n_t, start, max_iterations=8 if start is not seed else 40)
+            solution = self.ik_dls(p_t, n_t, start, max_iterations=8 if start is not seed else _IK_FALLBACK_ITERATIONS)
             if solution.converged():
                 return solution
             if best is None or solution.position_error_m < best.position_error_m:
@@ -374,7 +379,7 @@ class ArmKinematics:
 
         A step is kept only if it lowers the error (else the damping grows and the step shrinks),
         joint limits are enforced at every step, so an unreachable target ends at the nearest
-        reachable pose.
+        reachable pose; a kept step that gains less than ``_IK_STALL_GAIN`` of the error ends it.
         """
         lower, upper = self.limits.lower, self.limits.upper
         n_t = np.asarray(normal_target, dtype=float)
@@ -399,8 +404,11 @@ class ArmKinematics:
             f_try = self.frames(q_try)
             e_try, cost_try = residual(f_try)
             if cost_try < cost:
+                stalled = cost - cost_try < _IK_STALL_GAIN * cost
                 q, f, e, cost = q_try, f_try, e_try, cost_try
                 lam2 = max(lam2 / _IK_DAMPING_SHRINK, _IK_MIN_DAMPING2)
+                if stalled:
+                    break
             else:
                 lam2 *= _IK_DAMPING_GROW
                 if lam2 > _IK_MAX_DAMPING2:

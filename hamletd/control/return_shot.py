@@ -13,12 +13,14 @@ microseconds a shot) because this runs in the control loop whenever the hit pred
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from hamletd.core.court import net_height
+from hamletd.core.physical_constants import GRAVITY
 from hamletd.perception.drag_law import rk4_step_planar
 
 _DT = 0.01  # s, RK4 step of the planar flight (error well under a centimetre over a return)
@@ -26,6 +28,7 @@ _T_MAX = 6.0
 _SPEED_MIN, _SPEED_MAX = 2.0, 80.0
 _ELEVATION_STEP_DEG = 5.0
 _ELEVATION_MAX_DEG = 70.0
+_TABLE_SPREAD = 0.015  # the table's guesses are within 0.6 % (hall serves' returns)
 
 
 @dataclass(frozen=True)
@@ -63,14 +66,53 @@ def planar_flight(h0: float, speed: float, elevation: float, aero_length: float,
     return PlanarShot(s[0], height_at)
 
 
+class RangeTable:
+    """The launch speed for a landing range at one elevation, read off precomputed flights: the
+    shooting's first guess, so that it brackets the answer at once (a guess carried over from
+    another flight missed by up to 2x and cost 7-8 flights, 3.6 ms, the control tick's longest
+    phase).
+
+    The drag law a = g - |v| v / L has no scale but L: in units of L and sqrt(g L) the flights of
+    one elevation form a one-parameter family in the launch height, so one table of flights with
+    L = 1 serves every aerodynamic length.
+    """
+
+    _HEIGHTS = np.linspace(0.0, 1.2, 7)  # launch height / L
+    _SPEEDS = np.geomspace(0.5, 25.0, 24)  # launch speed / sqrt(g L)
+
+    def __init__(self, elevation_deg: float) -> None:
+        self.elevation_deg = float(elevation_deg)
+        elevation = math.radians(self.elevation_deg)
+        unit_speed = math.sqrt(GRAVITY)  # sqrt(g L) at L = 1
+        self._ranges = np.array(
+            [[planar_flight(h, s * unit_speed, elevation, 1.0, 0.0).range_m for s in self._SPEEDS] for h in self._HEIGHTS]
+        )  # (heights, speeds), rising along the speeds
+
+    def speed_for(self, h0: float, distance: float, aero_length: float) -> float:
+        h = min(max(h0 / aero_length, float(self._HEIGHTS[0])), float(self._HEIGHTS[-1]))
+        i = min(int(np.searchsorted(self._HEIGHTS, h, side="right")) - 1, len(self._HEIGHTS) - 2)
+        w = (h - self._HEIGHTS[i]) / (self._HEIGHTS[i + 1] - self._HEIGHTS[i])
+        d = distance / aero_length
+        lo = float(np.interp(d, self._ranges[i], self._SPEEDS))
+        hi = float(np.interp(d, self._ranges[i + 1], self._SPEEDS))
+        return float((lo + w * (hi - lo)) * math.sqrt(GRAVITY * aero_length))  # a Python float: numpy scalars would slow the flights 2.5x
+
+
+@functools.lru_cache(maxsize=4)
+def range_table(elevation_deg: float) -> RangeTable:
+    """The table of one elevation, built once per process (~60 ms)."""
+    return RangeTable(elevation_deg)
+
+
 def _speed_for_range(
-    h0: float, elevation: float, aero_length: float, distance: float, net_range: float, guess: float
+    h0: float, elevation: float, aero_length: float, distance: float, net_range: float, guess: float, spread: float = 0.07
 ) -> tuple[float, PlanarShot]:
-    """Launch speed whose flight lands ``distance`` away (Illinois method on a bracket)."""
+    """Launch speed whose flight lands ``distance`` away (Illinois method on a bracket ``spread``
+    either side of the guess)."""
     lo, hi = _SPEED_MIN, _SPEED_MAX
     s0 = min(max(guess, lo * 1.01), hi * 0.99)
     # A tight bracket around the warm start saves most of the flights.
-    a, b = s0 * 0.93, s0 * 1.07
+    a, b = s0 * (1.0 - spread), s0 * (1.0 + spread)
     fa_shot = planar_flight(h0, a, elevation, aero_length, net_range)
     fb_shot = planar_flight(h0, b, elevation, aero_length, net_range)
     fa, fb = fa_shot.range_m - distance, fb_shot.range_m - distance
@@ -117,8 +159,10 @@ def plan_return(
     net_clearance_m: float,
     elevation_deg: float,
     speed_guess: float = 15.0,
+    table: RangeTable | None = None,
 ) -> ReturnShot:
-    """The return velocity from ``p_hit`` (world) landing on ``target_xy`` over the net."""
+    """The return velocity from ``p_hit`` (world) landing on ``target_xy`` over the net; ``table``
+    (of the first elevation) gives the first speed guess, ``speed_guess`` the others'."""
     x0, y0, h0 = float(p_hit[0]), float(p_hit[1]), max(float(p_hit[2]), 0.05)
     dx, dy = float(target_xy[0]) - x0, float(target_xy[1]) - y0
     distance = math.hypot(dx, dy)
@@ -126,13 +170,26 @@ def plan_return(
     net_range = -x0 / ux if ux > 1e-6 and x0 < 0.0 else 0.0
     y_net = y0 + uy * net_range
     tape = net_height(y_net)
-    elevation_deg = float(elevation_deg)
+    first_deg = elevation_deg = float(elevation_deg)
     while True:
         elevation = math.radians(elevation_deg)
-        speed, shot = _speed_for_range(h0, elevation, aero_length, distance, net_range, speed_guess)
+        last = elevation_deg + _ELEVATION_STEP_DEG > _ELEVATION_MAX_DEG
+        # Gravity only ever bends the flight down (drag acts along it): it stays under its launch
+        # line, so an elevation whose line passes under the tape cannot clear it (a hit at the net).
+        if net_range > 0.0 and h0 + net_range * math.tan(elevation) < tape + net_clearance_m:
+            if not last:
+                elevation_deg += _ELEVATION_STEP_DEG
+                continue
+            elevation_deg = first_deg  # none can: the first elevation's shot, the cheapest, marked infeasible
+            elevation = math.radians(elevation_deg)
+        if table is not None and table.elevation_deg == elevation_deg:
+            guess = table.speed_for(h0, distance, aero_length)
+            speed, shot = _speed_for_range(h0, elevation, aero_length, distance, net_range, guess, _TABLE_SPREAD)
+        else:
+            speed, shot = _speed_for_range(h0, elevation, aero_length, distance, net_range, speed_guess)
         clearance = shot.height_at_m - tape if net_range > 0.0 else math.inf
         clears = clearance >= net_clearance_m
-        if clears or elevation_deg + _ELEVATION_STEP_DEG > _ELEVATION_MAX_DEG:
+        if clears or last:
             break
         elevation_deg += _ELEVATION_STEP_DEG
         speed_guess = speed

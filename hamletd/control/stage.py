@@ -39,7 +39,7 @@ from hamletd.control.kinematics import ArmKinematics
 from hamletd.control.model_arm import ModelArm
 from hamletd.control.policy_observation import ObservationHistory
 from hamletd.control.policy_runtime import ArmPolicyRuntime
-from hamletd.control.return_shot import ReturnShot
+from hamletd.control.return_shot import ReturnShot, range_table
 from hamletd.control.safety import SafetyLayer
 from hamletd.control.stroke import Stroke, impact_model_of, plan_stroke, stroke_for_shot
 from hamletd.control.teacher import PrivilegedTeacher
@@ -68,6 +68,7 @@ class _StrokeCache:
     def __init__(self, config: HamletConfig) -> None:
         self._config = config.arm
         self._impact = impact_model_of(config.arm)
+        range_table(config.arm.return_elevation_deg)  # built here, not in the first plan's tick
         self._last: tuple[HitTarget, ReturnShot] | None = None
         self._latest: tuple[HitTarget, Stroke] | None = None  # the last answer, for the same hit asked again
 

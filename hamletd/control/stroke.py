@@ -14,7 +14,7 @@ import numpy as np
 from hamletd.config.arm import ArmConfig
 from hamletd.control.hit_selection import HitTarget
 from hamletd.control.impact_model import ImpactModel
-from hamletd.control.return_shot import ReturnShot, plan_return
+from hamletd.control.return_shot import ReturnShot, plan_return, range_table
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,7 @@ def plan_stroke(hit: HitTarget, config: ArmConfig, impact: ImpactModel, speed_gu
         config.net_clearance_m,
         config.return_elevation_deg,
         speed_guess=speed_guess,
+        table=range_table(config.return_elevation_deg),
     )
     return stroke_for_shot(hit, shot, impact)
 

@@ -125,14 +125,50 @@ def chassis_reaches(
     return (coasting <= 0.5 * max_accel * t * t + slack) & (straight <= straight_reach(t, float(np.linalg.norm(v0)), max_speed, max_accel) + slack)
 
 
+def _straight_time(distance: np.ndarray, speed0: float, max_speed: float, max_accel: float) -> np.ndarray:
+    """The inverse of ``straight_reach``: the time D(t, s) takes to grow to ``distance``."""
+    s = min(max(speed0, 0.0), max_speed)
+    t_top = (max_speed - s) / max_accel
+    d_top = s * t_top + 0.5 * max_accel * t_top * t_top
+    accelerating = (np.sqrt(s * s + 2.0 * max_accel * np.minimum(distance, d_top)) - s) / max_accel
+    return np.where(distance <= d_top, accelerating, (distance + (max_speed - s) ** 2 / (2.0 * max_accel)) / max_speed)
+
+
+_WINDOW = 16  # grid times tried at once per target
+
+
 def chassis_times(
     p0: np.ndarray, v0: np.ndarray, targets: np.ndarray, max_speed: float, max_accel: float, horizon_s: float = 4.0, dt: float = 0.01
 ) -> np.ndarray:
     """The least time (s, on a ``dt`` grid) in which the chassis reaches each target (k, 2); inf
-    beyond ``horizon_s``."""
+    beyond ``horizon_s``.
+
+    The answer is the first grid time at which ``chassis_reaches`` holds. Its speed-only condition
+    grows with t, so no grid time before that condition's own time can pass: each target's search
+    starts there (a grid point early, against rounding) and mostly ends in the first window, where
+    trying the whole horizon cost hit selection half a millisecond per side.
+    """
     targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+    p0, v0 = np.asarray(p0, dtype=float), np.asarray(v0, dtype=float)
     times = np.arange(0.0, horizon_s + dt / 2, dt)
-    k, n = len(targets), len(times)
-    ok = chassis_reaches(p0, v0, np.repeat(targets, n, axis=0), np.tile(times, k), np.zeros(k * n), max_speed, max_accel).reshape(k, n)
-    first = np.argmax(ok, axis=1)
-    return np.where(ok[np.arange(k), first], times[first], math.inf)
+    n = len(times)
+    straight = np.linalg.norm(targets - p0, axis=1)
+    bound = _straight_time(straight, float(np.linalg.norm(v0)), max_speed, max_accel)
+    first = np.clip(np.floor(np.minimum(bound, horizon_s + 1.0) / dt).astype(int) - 1, 0, n)
+    result = np.full(len(targets), math.inf)
+    pending = np.flatnonzero(first < n)
+    start = first[pending]
+    window = np.arange(_WINDOW)
+    while pending.size:
+        index = start[:, None] + window
+        inside = index < n
+        index = np.minimum(index, n - 1)
+        m = len(pending)
+        ok = chassis_reaches(p0, v0, np.repeat(targets[pending], _WINDOW, axis=0), times[index].ravel(), np.zeros(m * _WINDOW),
+                             max_speed, max_accel).reshape(m, _WINDOW) & inside
+        found = ok.any(axis=1)
+        at = np.argmax(ok, axis=1)
+        result[pending[found]] = times[index[found, at[found]]]
+        more = ~found & (start + _WINDOW < n)
+        pending, start = pending[more], start[more] + _WINDOW
+    return result

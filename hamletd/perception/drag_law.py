@@ -152,9 +152,10 @@ def propagate_fixed_step(state: np.ndarray, duration: float, aero_length: float,
     return s
 
 
-def sample_states(state: np.ndarray, aero_length: float, dt: float, steps: int) -> np.ndarray:
+def sample_states(state: np.ndarray, aero_length: float, dt: float, steps: int, until_floor: bool = False) -> np.ndarray:
     """World states (steps + 1, 6) every ``dt`` seconds from ``state`` (x, y, z, vx, vy, vz), stepped
-    in the flight's plane."""
+    in the flight's plane; with ``until_floor`` they end at the first one at or below the floor
+    (searches that have no use for a flight past its landing spend half their time there)."""
     x, y, z, vx, vy, vz = (float(v) for v in state)
     vh = math.hypot(vx, vy)
     ux, uy = (vx / vh, vy / vh) if vh > 1e-9 else (1.0, 0.0)
@@ -164,5 +165,7 @@ def sample_states(state: np.ndarray, aero_length: float, dt: float, steps: int) 
     for i in range(steps + 1):
         r, zz, vr, vzz = s
         out[i] = (x + r * ux, y + r * uy, zz, vr * ux, vr * uy, vzz)
+        if until_floor and zz <= 0.0:
+            return out[: i + 1]
         s = rk4_step_planar(s, dt, inv_l)
     return out
