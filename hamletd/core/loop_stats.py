@@ -22,11 +22,21 @@ class Percentiles:
         return {"p50": self.p50, "p99": self.p99, "max": self.max}
 
 
+def _percentile(ordered: list[int], q: float) -> float:
+    """np.percentile's default (linear between the closest ranks) of sorted samples."""
+    position = q / 100.0 * (len(ordered) - 1)
+    below = int(position)
+    above = min(below + 1, len(ordered) - 1)
+    return ordered[below] + (ordered[above] - ordered[below]) * (position - below)
+
+
 def percentiles_us(samples_ns: np.ndarray) -> Percentiles:
+    # One sort and two look-ups: np.percentile costs 60 us a call on these few hundred samples, and
+    # diag/loops takes 18 of them each second inside the loops' thread.
     if samples_ns.size == 0:
         return Percentiles(0.0, 0.0, 0.0)
-    p50, p99 = np.percentile(samples_ns, [50, 99])
-    return Percentiles(float(p50) / 1e3, float(p99) / 1e3, float(samples_ns.max()) / 1e3)
+    ordered = np.sort(samples_ns).tolist()
+    return Percentiles(_percentile(ordered, 50.0) / 1e3, _percentile(ordered, 99.0) / 1e3, ordered[-1] / 1e3)
 
 
 class LoopStats:
