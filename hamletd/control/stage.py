@@ -100,10 +100,11 @@ def _check_poses(config: HamletConfig, kinematics: ArmKinematics) -> None:
 
 @dataclass(frozen=True)
 class _PlanInProgress:
-    """A plan between its phases: after the shot (``stroke`` set), after the chassis (``p_base``)."""
+    """A plan between its phases: after the hit (only ``hit``), after the shot (``stroke`` set),
+    after the chassis (``p_base`` set)."""
 
     hit: HitTarget
-    stroke: Stroke | None
+    stroke: Stroke | None = None
     p_base: np.ndarray | None = None
     alpha_base: float = 0.0
     arm_q: np.ndarray | None = None
@@ -219,19 +220,23 @@ class ControlStage(Stage):
         return arm_state.q
 
     def _plan_if_due(self, t_ns: int) -> None:
-        """One phase of planning per tick: the return shot, then the chassis, then the arm.
+        """One phase of planning per tick: the hit, the return shot, the chassis, the arm.
 
         Each phase can take a millisecond or two on a cold start (a new flight); run back to back
-        they could take a whole 5 ms period, so a plan is spread over three consecutive ticks. The
-        hit chosen in the first phase is planned through, at most 10 ms later than it was chosen.
+        they could take a whole 5 ms period, and the hit and the shot in one tick were still its
+        longest (2-2.4 ms, against a 5 ms period shared with perception and, under --sim, the
+        simulator), so a plan is spread over four consecutive ticks. The hit chosen in the first
+        phase is planned through, at most 15 ms later than it was chosen.
         """
         pending = self._pending
         if pending is not None:
             self._pending = None
-            if pending.stroke is not None:
-                self._plan_chassis(t_ns, pending)
-            else:
+            if pending.p_base is not None:
                 self._plan_arm(t_ns, pending)
+            elif pending.stroke is not None:
+                self._plan_chassis(t_ns, pending)
+            elif pending.hit.flight_id == self._flight_id:
+                self._pending = replace(pending, stroke=self._chassis_strokes.stroke(pending.hit))
             return
         board = self.board
         prediction = self._chassis_prediction(t_ns)
@@ -250,7 +255,7 @@ class ControlStage(Stage):
             return
         if new_flight:
             self._start_flight(hit.flight_id)
-        self._pending = _PlanInProgress(hit=hit, stroke=self._chassis_strokes.stroke(hit))
+        self._pending = _PlanInProgress(hit=hit)
 
     def _planned_hit(self, flight_id: int) -> HitTarget | None:
         state = self.planner.state
@@ -263,7 +268,7 @@ class ControlStage(Stage):
             return
         state = self.planner.plan(t_ns, board.flight_started_ns, chassis, board.chassis_command, pending.hit, pending.stroke.normal)
         self._last_plan_ns = t_ns
-        self._pending = _PlanInProgress(hit=pending.hit, stroke=None, p_base=state.p_base, alpha_base=state.alpha_base, arm_q=state.arm_q)
+        self._pending = replace(pending, p_base=state.p_base, alpha_base=state.alpha_base, arm_q=state.arm_q)
 
     def _plan_arm(self, t_ns: int, pending: "_PlanInProgress") -> None:
         if pending.hit.flight_id != self._flight_id:
