@@ -30,6 +30,10 @@ def run(args: argparse.Namespace) -> int:
     r = measure_soak(config, args.duration, args.warmup)
     print(f"soak {r['duration_s']:g} s, other core: {r['stress']}, {r['serves']} serves")
     print(f"deadline misses {r['deadline_misses']}")
+    m = r["machine"]
+    if m is not None:
+        print(f"the machine alone (a 1 kHz sleeper at {m['policy']} {m['priority']}, above the daemon): {m['stalls_over_5ms']} stalls "
+              f"over 5 ms ({m['stalled_s']:.2f} s), wake p99 {m['late_p99_us']:.0f} us, max {m['late_max_us'] / 1e3:.1f} ms")
     print(f"resident memory {r['rss_kb_after_warmup'] / 1024:.1f} MiB after {r['warmup_s']:g} s warm-up -> "
           f"{r['rss_kb_end'] / 1024:.1f} MiB at the end ({r['rss_growth_kb']:+d} KiB, {r['rss_growth_kb_per_hour'] / 1024:+.1f} MiB/h)")
     ratio = "-" if r["log_ratio"] is None else f"{r['log_ratio']:.2f}"

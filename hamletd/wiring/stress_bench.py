@@ -240,6 +240,7 @@ def measure_soak(config: HamletConfig, duration_s: float, warmup_s: float = 30.0
     backend = build_backend("sim", config, realtime=True)
     session = SimSession(config, backend.world, endless=True)
     stress, stress_kind = _start_stress(config.loops.cpu_affinity)
+    probe = _start_machine_probe(config, duration_s)
     try:
         with tempfile.TemporaryDirectory() as tmp:
             log_path = Path(tmp) / "soak.mcap"
@@ -258,6 +259,7 @@ def measure_soak(config: HamletConfig, duration_s: float, warmup_s: float = 30.0
     finally:
         stress.kill()
         stress.wait()
+    machine = _machine_probe_result(probe)
     samples = sampler.samples
     warm = next((s for s in samples if s.t_s >= warmup_s), samples[0])
     last = samples[-1]
@@ -272,5 +274,30 @@ def measure_soak(config: HamletConfig, duration_s: float, warmup_s: float = 30.0
         "log_ratio": final_bytes / expected if expected > 0 else None,
         "telemetry_dropped": hub_stats["dropped"],
         "loops": [loop.stats.summary() for loop in daemon.executive.loops],
+        "machine": machine,
     }
+
+
+def _start_machine_probe(config: HamletConfig, duration_s: float) -> subprocess.Popen:
+    """The cyclictest-like sleeper of ``machine_probe`` beside the daemon, one priority above it, on
+    its cores: the stalls it sees are the machine's, not the daemon's."""
+    priority = min(config.loops.realtime_priority + 1, 99) if config.loops.realtime_priority > 0 else 0
+    cores = set(config.loops.cpu_affinity)
+
+    def child_setup() -> None:
+        if cores:
+            os.sched_setaffinity(0, cores)
+
+    return subprocess.Popen([sys.executable, "-m", "hamletd.wiring.machine_probe", str(duration_s), str(priority)],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, preexec_fn=child_setup)
+
+
+def _machine_probe_result(probe: subprocess.Popen) -> dict | None:
+    try:
+        out, _ = probe.communicate(timeout=30.0)
+        return json.loads(out.strip().splitlines()[-1])
+    except (subprocess.TimeoutExpired, ValueError, IndexError) as exc:
+        probe.kill()
+        log.warning("machine probe gave no result: %s", exc)
+        return None
 
