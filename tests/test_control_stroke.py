@@ -11,7 +11,8 @@ from hamletd.control.hit_selection import HitTarget
 from hamletd.control.impact_model import ImpactModel
 from hamletd.control.kinematics import ArmKinematics
 from hamletd.control.model_arm import ModelArm
-from hamletd.control.return_shot import plan_return
+from hamletd.control import return_shot
+from hamletd.control.return_shot import RangeTable, plan_return, range_table
 from hamletd.control.stroke import impact_model_of, plan_stroke
 from hamletd.core.court import net_height
 from hamletd.perception.drag_law import propagate_fixed_step
@@ -49,6 +50,42 @@ def test_the_return_lands_on_the_aim_point_over_the_net(p_hit):
         state = propagate_fixed_step(state, 0.005, 4.6)
         t_net += 0.005
     assert state[2] >= net_height(state[1]) + 0.3 - 0.02
+
+
+@pytest.mark.parametrize("aero_length", [2.5, 3.6, 4.6, 5.4])
+@pytest.mark.parametrize("h0", [0.6, 1.2, 1.75, 2.6])
+def test_the_range_tables_first_guess_is_within_a_percent_for_any_aerodynamic_length(h0, aero_length):
+    table = RangeTable(28.0)
+    for distance in (4.0, 7.0, 10.0, 13.0):
+        guess = table.speed_for(h0, distance, aero_length)
+        exact, shot = return_shot._speed_for_range(h0, np.radians(28.0), aero_length, distance, 0.0, guess)
+        if abs(shot.range_m - distance) > 0.01:
+            continue  # beyond the longest return this shuttle allows: the guess is only clamped
+        assert guess == pytest.approx(exact, rel=0.01)
+
+
+def test_the_table_changes_the_flights_flown_not_the_return(monkeypatch):
+    table = range_table(28.0)  # built before the flights are counted
+    flown = []
+    real = return_shot.planar_flight
+    monkeypatch.setattr(return_shot, "planar_flight", lambda *a: flown.append(a) or real(*a))
+    for p_hit in ([-1.5, 0.5, 1.75], [-3.0, -1.0, 1.3], [-5.5, 1.8, 1.9]):
+        flown.clear()
+        with_table = plan_return(np.array(p_hit), 4.6, (4.3, 0.0), 0.3, 28.0, speed_guess=40.0, table=table)
+        assert len(flown) <= 3
+        without = plan_return(np.array(p_hit), 4.6, (4.3, 0.0), 0.3, 28.0, speed_guess=40.0)
+        assert with_table.feasible and without.feasible
+        assert np.allclose(with_table.landing_xy, without.landing_xy, atol=0.02)
+
+
+def test_a_hit_at_the_net_under_the_tape_is_infeasible_without_flying_every_elevation(monkeypatch):
+    table = range_table(28.0)
+    flown = []
+    real = return_shot.planar_flight
+    monkeypatch.setattr(return_shot, "planar_flight", lambda *a: flown.append(a) or real(*a))
+    shot = plan_return(np.array([-0.05, -1.9, 1.24]), 4.6, (4.3, 0.0), 0.3, 28.0, table=table)
+    assert not shot.feasible and shot.elevation_rad == pytest.approx(np.radians(28.0))
+    assert len(flown) <= 3  # every elevation's launch line passes under the tape: only the first is flown
 
 
 def _goal(kin, arm):

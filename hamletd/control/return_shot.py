@@ -28,7 +28,7 @@ _T_MAX = 6.0
 _SPEED_MIN, _SPEED_MAX = 2.0, 80.0
 _ELEVATION_STEP_DEG = 5.0
 _ELEVATION_MAX_DEG = 70.0
-_TABLE_SPREAD = 0.015  # the table's guesses are within 0.6 % (hall serves' returns)
+_TABLE_SPREAD = 0.015  # the table's guesses are within 0.6 % (launch 0.5-2.6 m, L 2.5-5.5 m, 3-13 m)
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,7 @@ class RangeTable:
     L = 1 serves every aerodynamic length.
     """
 
-    _HEIGHTS = np.linspace(0.0, 1.2, 7)  # launch height / L
+    _HEIGHTS = np.linspace(0.0, 1.2, 13)  # launch height / L (steps of 0.1: guesses within 0.6 %, 7 rows gave 2.7 %)
     _SPEEDS = np.geomspace(0.5, 25.0, 24)  # launch speed / sqrt(g L)
 
     def __init__(self, elevation_deg: float) -> None:
@@ -100,7 +100,7 @@ class RangeTable:
 
 @functools.lru_cache(maxsize=4)
 def range_table(elevation_deg: float) -> RangeTable:
-    """The table of one elevation, built once per process (~60 ms)."""
+    """The table of one elevation, built once per process (~0.1 s)."""
     return RangeTable(elevation_deg)
 
 
