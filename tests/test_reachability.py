@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 from hamletd.config import HamletConfig
 from hamletd.core.reach import chassis_reaches, chassis_times, reach_band, straight_reach
 from hamletd.wiring.serve_bench import run_serves
-from sim_backend.reachability import ReachabilityOracle, true_flight
+from sim_backend.reachability import GhostFlight, ReachabilityOracle, true_flight
 from sim_backend.scenarios import Scenario
-from sim_backend.shuttle import ShuttleFlight
+from sim_backend.shuttle import LaunchWobble, ShuttleFlight, ShuttleTraits, Wind
 
 CONFIG = HamletConfig()
 HOME = CONFIG.planner.home
@@ -72,6 +72,23 @@ def test_a_shuttle_landing_6_m_away_0_3_s_after_launch_is_not(oracle):
     assert not oracle.reachable(flight, HOME)
     # Given a chassis already there it is.
     assert oracle.reachable(flight, (HOME[0] + 5.5, HOME[1]))
+
+
+def test_the_ghost_stepped_along_the_flight_is_the_ghost_stepped_at_once():
+    """The referee steps a launch's ghost as the real flight goes on: bit for bit true_flight,
+    whatever the increments, in the hall's air with a wobbling, asymmetric shuttle."""
+    rng = np.random.default_rng(4)
+    traits = ShuttleTraits(0.15, 0.015, 0.3, Wind.draw(0.2, 0.1, 4.0, rng))
+    launch = ((4.6, -0.25, 2.7, -28.6, 0.9, 21.4), 4.6, traits, 1.7, LaunchWobble(0.4, 0.03, (0.0, 0.6, 0.8)))
+    times, states = true_flight(ShuttleFlight(*launch))
+    ghost, elapsed = GhostFlight(ShuttleFlight(*launch)), 0.0
+    while elapsed < 1.0:
+        elapsed += float(rng.uniform(0.0005, 0.02))
+        ghost.keep_up(elapsed)
+    stepped_times, stepped_states = ghost.finish()
+    np.testing.assert_array_equal(stepped_times, times)
+    np.testing.assert_array_equal(stepped_states, states)
+    assert times[-1] > 1.0 and states[-1, 2] <= 0.0  # down, and well after the increments stopped
 
 
 def test_only_the_flight_after_the_perception_delay_counts():
