@@ -19,16 +19,17 @@ def scenarios(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("strategy", ["model", "none"])
+@pytest.mark.parametrize("strategy", ["model", "none", None])  # None: no --strategy, SPEC's default (learned)
 def test_bench_serve_writes_the_spec_json_and_a_png(tmp_path, scenarios, strategy, capsys):
     out = tmp_path / "serve.json"
-    assert main(["bench", "serve", "--strategy", strategy, "--trials", "1", "--scenarios", str(scenarios),
-                 "--seed", "3", "--json", str(out)]) == 0
+    chosen = [] if strategy is None else ["--strategy", strategy]
+    assert main(["bench", "serve", *chosen, "--trials", "1", "--scenarios", str(scenarios), "--seed", "3", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
+    strategy = strategy or "learned"
     assert set(doc) == {
         "strategy", "trials", "preset", "chassis", "hit_rate", "success_rate", "reachable_rate", "hit_rate_reachable",
         "success_rate_reachable", "sim_seconds", "wall_seconds", "outcomes",
-    }
+    } | ({"fallback_rate"} if strategy == "learned" else set())
     assert doc["chassis"] == "hamlet"
     assert doc["preset"] in ("ideal", "hall")
     assert doc["strategy"] == strategy and doc["trials"] == 1
@@ -47,9 +48,11 @@ def test_bench_serve_writes_the_spec_json_and_a_png(tmp_path, scenarios, strateg
         assert doc["hit_rate"] == 0.0 and not o["hit"]
         x, y = o["landing"]
         assert -6.0 < x < -3.0 and abs(y - 1.8) < 0.5
-    else:
+    elif strategy == "model":
         assert doc["hit_rate"] == 1.0 and doc["success_rate"] == 1.0
         assert doc["hit_rate_reachable"] == 1.0 and doc["success_rate_reachable"] == 1.0
+    else:
+        assert 0.0 <= doc["fallback_rate"] <= 1.0
 
 
 def test_a_bad_scenarios_file_is_one_line_and_exit_2(tmp_path):

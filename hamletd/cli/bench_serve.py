@@ -35,9 +35,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Serves every scenario --trials times against the daemon on the simulator (lockstep, "
         "noise on) and reports hit and success rates per scenario and overall.",
     )
-    p.add_argument("--strategy", choices=("model", "learned", "teacher", "none"), default="model",
-                   help="model: pi_PM; learned: the ONNX policy with pi_PM as fallback; teacher: pi_PM on the true "
-                   "future flight (privileged); none: robot parked off the court")
+    p.add_argument("--strategy", choices=("model", "learned", "teacher", "none"), default="learned",
+                   help="learned (default, SPEC): the ONNX policy with pi_PM as fallback; model: pi_PM; teacher: pi_PM on "
+                   "the true future flight (privileged); none: robot parked off the court")
     p.add_argument("--trials", type=positive_int, default=10, metavar="N", help="serves per scenario (default 10)")
     p.add_argument("--scenarios", metavar="FILE", help="scenarios JSON (default: [sim] scenarios)")
     p.add_argument("--seed", type=non_negative_int, metavar="N", help="simulator seed (default: [sim] seed)")
