@@ -62,25 +62,6 @@ class Rig:
 rig = rig_fixture(Rig)
 
 
-def reported_fault(r):
-    """The arm's fault once the reply carrying the motor's new state is in: a tick's frame count
-    can be met by a late reply from before the change."""
-    wait_for(lambda: r.arm.read(r.clock.now_ns()).fault is not None)
-    return r.arm.read(r.clock.now_ns()).fault
-
-
-def settle(r, quiet_s=0.03):
-    """Until no frame has come in for ``quiet_s``: every reply in flight is read."""
-    import time
-
-    last, since = r.channel.stats.rx_frames, time.monotonic()
-    while time.monotonic() - since < quiet_s:
-        r.arm.read(r.clock.now_ns())
-        time.sleep(0.005)
-        if r.channel.stats.rx_frames != last:
-            last, since = r.channel.stats.rx_frames, time.monotonic()
-
-
 def test_enable_command_damping_disable_sequence(rig):
     r = rig(joint_changes={1: {"direction": -1, "zero_offset_rad": 0.5}})
     for motor in r.motors:
@@ -144,7 +125,7 @@ def test_reply_timeout_is_a_fault_and_a_safe_stop(rig):
     wait_for(lambda: all(m.enabled for m in r.motors))
     assert r.tick([0.5] * 5).fault is None  # the enable replies are in before joint 2 falls silent
     r.motors[2].silent = True
-    settle(r)  # a reply of joint 2 still in flight would refresh its reply time past the fault
+    r.watch.wait()  # a reply of joint 2 still in flight would refresh its reply time past the fault
     assert r.tick([0.5] * 5, dt_ms=5).fault is None  # its first unanswered command
     assert r.tick([0.5] * 5, dt_ms=20).fault is None  # 20 ms: not yet more than the timeout
     state = r.tick([0.5] * 5, dt_ms=5)
@@ -178,9 +159,8 @@ def test_damiao_faults_and_clear_on_activate(rig):
     assert r.tick().fault is None
     r.motors[3].error_code = 0xB
     r.motors[3].enabled = False
-    r.tick()
-    assert reported_fault(r) == "arm joint 3 (forearm_roll, CAN id 4): MOS over-temperature (state 0xb)"
-    settle(r)  # a reply still carrying 0xb, read after activate(), would latch the fault again
+    assert r.tick().fault == "arm joint 3 (forearm_roll, CAN id 4): MOS over-temperature (state 0xb)"
+    r.watch.wait()  # a reply still carrying 0xb, read after activate(), would latch the fault again
     r.arm.activate()  # sends the Damiao clear-error frame, then enable
     wait_for(lambda: "clear error" in r.motors[3].mode_changes and r.motors[3].enabled)
     assert r.tick().fault is None
@@ -194,8 +174,7 @@ def test_damiao_motor_dropping_out_of_motor_mode(rig):
     assert r.tick().fault is None  # the enable replies are in before time jumps
     assert r.tick(dt_ms=30).fault is None
     r.motors[4].enabled = False  # e.g. its own CAN timeout tripped
-    r.tick()
-    assert reported_fault(r) == "arm joint 4 (wrist_pitch, CAN id 5): motor reports disabled after enable"
+    assert r.tick().fault == "arm joint 4 (wrist_pitch, CAN id 5): motor reports disabled after enable"
 
 
 def test_bus_off_is_a_fault_until_reactivated(rig):

@@ -9,7 +9,7 @@ import can
 import numpy as np
 import pytest
 
-from can_rigs import configure_on_manual_clock, rig_fixture, wait_for
+from can_rigs import BusWatch, configure_on_manual_clock, rig_fixture, wait_for
 from drivers.can_channel import CanChannel
 from drivers.chassis.odrive_cansimple import AxisState, Command, ControlMode, InputMode, arbitration_id
 from drivers.chassis.odrive_chassis import OdriveChassis
@@ -40,6 +40,7 @@ class Rig:
             host.start()
         self.host = next(h for h in self.robot.hosts if h.bus.channel_info.endswith(name))
         self.chassis = OdriveChassis(self.config.chassis, self.profile, self.channel, clock, start_pose)
+        self.watch = None
 
     def configure(self):
         """configure() waits for heartbeats; on a manual clock, time must pass meanwhile."""
@@ -48,15 +49,13 @@ class Rig:
         configure_on_manual_clock(self.clock, [self.chassis], 10_000_000)
 
     def tick(self, command=(0.0, 0.0, 0.0), dt_ms=10.0):
-        """Advance the clock, write, wait for the encoder estimates of that time, read."""
-        before = self.channel.stats.rx_frames
+        """Advance the clock, write, wait until the nodes' frames of that time are in, read."""
+        if self.watch is None:  # the channel opens in configure()
+            self.watch = BusWatch(self.channel, self.host)
         self.clock.advance(int(dt_ms * 1e6))
         t = self.clock.now_ns()
         self.chassis.write(t, ChassisCommand(*command))
-        answering = [not n.silent for n in self.nodes]
-        # The frame count alone can be met by heartbeats: wait for this tick's encoder estimates too.
-        wait_for(lambda: self.channel.stats.rx_frames >= before + sum(answering)
-                 and all(w.encoder_ns is not None and w.encoder_ns >= t for w, on in zip(self.chassis._wheels, answering) if on))
+        self.watch.wait()
         return self.chassis.read(t)
 
     def close(self):
