@@ -17,6 +17,10 @@ import os
 import sys
 import time
 
+import numpy as np
+
+from hamletd.core.loop_stats import percentiles_us
+
 PERIOD_NS = 1_000_000
 STALL_NS = 5_000_000  # a whole control period (200 Hz) lost
 
@@ -41,13 +45,11 @@ def probe(seconds: float, priority: int) -> dict:
         late.append(now - release)
         if now - release > PERIOD_NS:  # a stall: start again from now rather than catch up
             release = now
-    late.sort()
     stalls = [x for x in late if x > STALL_NS]
+    lateness = percentiles_us(np.array(late, dtype=np.int64))  # the loops' own statistic
     return {
         "policy": policy, "priority": priority, "wakes": len(late),
-        "late_p50_us": late[len(late) // 2] / 1e3 if late else 0.0,
-        "late_p99_us": late[int(0.99 * (len(late) - 1))] / 1e3 if late else 0.0,
-        "late_max_us": late[-1] / 1e3 if late else 0.0,
+        "late_p50_us": lateness.p50, "late_p99_us": lateness.p99, "late_max_us": lateness.max,
         "stalls_over_5ms": len(stalls), "stalled_s": sum(stalls) / 1e9,
     }
 
