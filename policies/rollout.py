@@ -8,6 +8,7 @@ keeps its state), so a rollout's last step is "truncated" only where it cut an e
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Any
 
@@ -20,6 +21,20 @@ from policies.agent import Agent
 from policies.arm_env import HamletArmEnv
 from policies.flight_data import Flight
 from policies.rewards import SUB_TERMS
+
+
+def correlated_noise(previous: np.ndarray, rho: float, rng: np.random.Generator) -> np.ndarray:
+    """One step of unit-variance AR(1) noise, e_t = rho e_(t-1) + sqrt(1 - rho^2) w_t.
+
+    White exploration noise at the 200 Hz control rate is mostly jerk: every tick's command jumps
+    by the whole spread, and the acceleration and jerk penalties (which score the command) then
+    outweigh the sparse hit and success rewards by 20-50x (run 2026-12-17's RL phase). Noise
+    correlated over a swing's length explores where and when to swing instead, the argument of
+    gSDE (Raffin et al., "Smooth exploration for robotic reinforcement learning", CoRL 2021). Each
+    step's marginal is still N(0, 1), so the actor's Gaussian log-likelihood (PPO's ratio) is that
+    of the action taken, as with gSDE's and colored-noise exploration.
+    """
+    return rho * previous + math.sqrt(1.0 - rho * rho) * rng.standard_normal(previous.shape)
 
 
 class _TeacherShareEnv(HamletArmEnv):
@@ -48,9 +63,13 @@ class RolloutWorker:
         self._returns = np.zeros(envs)
         self._steps = np.zeros(envs, dtype=int)
         self._terms = np.zeros((envs, len(SUB_TERMS)))
+        self._noise_rng = np.random.default_rng(seed)
+        self._noise = self._noise_rng.standard_normal((envs, 5))
 
-    def collect(self, state: dict[str, torch.Tensor], steps_per_env: int, teacher_share: float, deterministic: bool = False) -> dict[str, Any]:
-        """``steps_per_env`` steps of every env under ``state``'s actor; the rollout and its episodes."""
+    def collect(self, state: dict[str, torch.Tensor], steps_per_env: int, teacher_share: float, deterministic: bool = False,
+                noise_correlation: float = 0.0) -> dict[str, Any]:
+        """``steps_per_env`` steps of every env under ``state``'s actor; the rollout and its episodes.
+        ``noise_correlation`` > 0 samples the actor's Gaussian through AR(1) noise (``correlated_noise``)."""
         self.agent.load_state_dict(state)
         self.vec.set_attr("teacher_share", teacher_share)
         if self._obs is None:
@@ -75,7 +94,13 @@ class RolloutWorker:
             assert info is not None
             with torch.no_grad():
                 dist = self.agent.distribution(torch.as_tensor(obs))
-                sample = dist.mean if deterministic else dist.sample()
+                if deterministic:
+                    sample = dist.mean
+                elif noise_correlation > 0.0:
+                    self._noise = correlated_noise(self._noise, noise_correlation, self._noise_rng)
+                    sample = dist.mean + dist.stddev * torch.as_tensor(self._noise, dtype=torch.float32)
+                else:
+                    sample = dist.sample()
                 log_prob = dist.log_prob(sample)
             drives = np.asarray(info["teacher_drives"], bool)
             label = np.asarray(info["teacher_action"], np.float32)
@@ -108,6 +133,7 @@ class RolloutWorker:
                         "terms": dict(zip(SUB_TERMS, self._terms[j].tolist())),
                     })
                     self._returns[j], self._steps[j], self._terms[j] = 0.0, 0, 0.0
+                    self._noise[j] = self._noise_rng.standard_normal(5)
             self._obs, self._info = next_obs, next_info
         out["truncated"][:, -1] = ~out["terminated"][:, -1]
         return {"rollout": out, "episodes": episodes}

@@ -77,13 +77,14 @@ class _Workers:
         self.count = max(count, 1)
         self.envs = args[4]
 
-    def collect(self, state: dict, steps_per_env: int, teacher_share: float, deterministic: bool = False) -> list[dict]:
+    def collect(self, state: dict, steps_per_env: int, teacher_share: float, deterministic: bool = False,
+                noise_correlation: float = 0.0) -> list[dict]:
         state = {k: v.detach().clone() for k, v in state.items()}
         if not self._ray:
-            return [w.collect(state, steps_per_env, teacher_share, deterministic) for w in self._workers]
+            return [w.collect(state, steps_per_env, teacher_share, deterministic, noise_correlation) for w in self._workers]
         import ray
 
-        return ray.get([w.collect.remote(state, steps_per_env, teacher_share, deterministic) for w in self._workers])
+        return ray.get([w.collect.remote(state, steps_per_env, teacher_share, deterministic, noise_correlation) for w in self._workers])
 
     def close(self) -> None:
         if not self._ray:
@@ -217,8 +218,9 @@ class Trainer:
             pool.close()
         return self._finish(evaluation)
 
-    def _collect(self, pool: _Workers, per_env: int, teacher_share: float, deterministic: bool = False) -> tuple[list[dict], list[dict]]:
-        results = pool.collect(self.agent.state_dict(), per_env, teacher_share, deterministic)
+    def _collect(self, pool: _Workers, per_env: int, teacher_share: float, deterministic: bool = False,
+                 noise_correlation: float = 0.0) -> tuple[list[dict], list[dict]]:
+        results = pool.collect(self.agent.state_dict(), per_env, teacher_share, deterministic, noise_correlation)
         rollouts = [r["rollout"] for r in results]
         episodes = [e for r in results for e in r["episodes"]]
         for r in rollouts:
@@ -302,7 +304,7 @@ class Trainer:
         rl = self.tc.rl
         progress = self.state.phase_steps / max(self.budget.rl_steps, 1)
         lam = lambda_at(progress, rl.lambda_start, rl.lambda_end, rl.lambda_schedule)
-        rollouts, episodes = self._collect(pool, per_env, 0.0)
+        rollouts, episodes = self._collect(pool, per_env, 0.0, noise_correlation=rl.noise_correlation)
         # An episode pi^_PM drove (begun in the last IL round) is no sample of pi_theta: PPO's ratio
         # of its actions would explode; the advantages still come from whole trajectories.
         flat = self._targets(rollouts, self.gae)

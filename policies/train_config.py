@@ -83,6 +83,8 @@ class RLSection(_Section):
                                         "of each joint's velocity limit (none: the spread J_SUP learned)")
     target_kl: float | None = Field(None, gt=0.0, description="an iteration's epochs stop once a minibatch's approximate KL "
                                     "exceeds 1.5 x this (stable-baselines3's rule; none: all epochs)")
+    noise_correlation: float = Field(0.0, ge=0.0, lt=1.0, description="lag-one correlation of the exploration noise per "
+                                     "control tick (AR(1), policies/rollout.py correlated_noise; 0: white, as the shipped run)")
     sup_spread: bool = Field(False, description="J_SUP's gradient reaches the spread too, not only the mean (on: it pulls "
                              "the exploration spread toward the imitation error, as in the shipped run 2026-12-17)")
 

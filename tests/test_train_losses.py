@@ -92,3 +92,22 @@ def test_lambda_schedule(schedule, at_half):
     assert lambda_at(0.5, 1.0, 0.1, schedule) == pytest.approx(at_half)
     assert lambda_at(1.0, 1.0, 0.1, schedule) == pytest.approx(1.0 if schedule == "constant" else 0.1)
     assert lambda_at(7.0, 1.0, 0.1, schedule) == lambda_at(1.0, 1.0, 0.1, schedule)
+
+
+def test_correlated_exploration_noise_keeps_unit_variance_at_the_set_correlation():
+    from policies.rollout import correlated_noise
+
+    rng = np.random.default_rng(0)
+    for rho in (0.0, 0.9, 0.98):
+        e = rng.standard_normal((400, 5))
+        series = []
+        for _ in range(2000):
+            e = correlated_noise(e, rho, rng)
+            series.append(e)
+        x = np.stack(series)  # (time, chains, joints)
+        assert abs(x.var() - 1.0) < 0.05
+        lag1 = float((x[1:] * x[:-1]).mean() / x.var())
+        assert abs(lag1 - rho) < 0.02
+        # The tick-to-tick jump, what the acceleration penalty scores, shrinks as sqrt(2 (1 - rho)).
+        jump = float(np.diff(x, axis=0).std())
+        assert abs(jump - np.sqrt(2.0 * (1.0 - rho))) < 0.03
