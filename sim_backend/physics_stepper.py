@@ -175,12 +175,16 @@ class PhysicsStepper:
 
     # -- the shuttle in play (the judge's hands) --------------------------------------------------
     def launch(
-        self, state: Sequence[float], aero_length_m: float, traits: ShuttleTraits = NOMINAL, wobble: LaunchWobble | None = None
+        self, state: Sequence[float], aero_length_m: float, traits: ShuttleTraits = NOMINAL, wobble: LaunchWobble | None = None,
+        air_time_s: float | None = None,
     ) -> int:
-        """A new shuttle in the air from ``state`` (now, in the hall's air); returns its flight id."""
+        """A new shuttle in the air from ``state`` (now, in the hall's air); returns its flight id.
+        ``air_time_s``: the shuttle meets the air of that moment instead of now's (an independent
+        trial's, the same whenever it is launched)."""
         self.flight_id += 1
         if self.wind is not None:
-            traits = ShuttleTraits(traits.high_speed_gain, traits.asymmetry, traits.asymmetry_phase, self.wind)
+            wind = self.wind if air_time_s is None else self.wind.shifted(self._t_ns / NS_PER_S, air_time_s)
+            traits = ShuttleTraits(traits.high_speed_gain, traits.asymmetry, traits.asymmetry_phase, wind)
         self.flight = ShuttleFlight(state, aero_length_m, traits, self._t_ns / NS_PER_S, wobble)
         self.phase = ShuttlePhase.INCOMING
         return self.flight_id

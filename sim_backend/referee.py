@@ -158,7 +158,10 @@ class Referee:
     def no_shuttle(self, t_ns: int) -> None:
         launch = self._machine.due(t_ns)
         if launch is not None:
-            flight_id = self._physics.launch(launch.state, launch.aero_length_m, launch.traits, launch.wobble)
+            # Independent trials meet the air of their own moment (SPEC: reachable never depends on
+            # the strategy, whose pace sets when the next serve goes); a rally's serve, the hall's.
+            air_time_s = launch.air_time_s if self._home_before_each else None
+            flight_id = self._physics.launch(launch.state, launch.aero_length_m, launch.traits, launch.wobble, air_time_s)
             self._shot = _Shot(launch, flight_id, t_ns, self._rallies, 0)
             self._shot.ghost, self._shot.ghost_chassis = self._launch_ghost()
             self._rallies += 1

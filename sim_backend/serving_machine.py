@@ -10,7 +10,9 @@ shuttle L from a generator seeded by (seed, scenario name, trial), so a trial's 
 whatever ran before it and however many trials are asked for. The shuttle's own aerodynamics (its
 launch wobble, feather asymmetry, high-speed drag: ``shuttle.ShuttleTraits``) come from a second
 generator of the same trial, so they never shift the launch's draws; without jitter they take their
-mid-range values at phase 0.
+mid-range values at phase 0. So does the moment of the hall's air the trial meets (``air_time_s``,
+a third generator): the air is a function of time, and a serve launched when the previous one was
+resolved would otherwise meet other gusts under another strategy.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ _MIN_FACTOR = 0.2
 _WOBBLE_ANGLE_SPAN = (0.4, 1.6)
 _WOBBLE_DECAY_SPAN = (4.0 / 7.0, 10.0 / 7.0)
 _TRAITS_STREAM = 1  # the second generator of a trial
+_AIR_STREAM = 2  # the third
+_AIR_SPAN_S = 3600.0  # a trial's moment of the hall's air is uniform over an hour of it
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,7 @@ class Launch:
     aero_length_m: float
     traits: ShuttleTraits = NOMINAL  # without the hall's wind (the physics adds its air)
     wobble: LaunchWobble | None = None
+    air_time_s: float = 0.0  # the hall air's time at the launch, for an independent trial
 
 
 def jittered_launch(request: ServeRequest, sim: SimConfig, seed: int) -> Launch:
@@ -61,7 +66,10 @@ def jittered_launch(request: ServeRequest, sim: SimConfig, seed: int) -> Launch:
         aero *= max(_MIN_FACTOR, 1.0 + sim.aero_length_jitter * e_aero)
     x, y, z = request.position
     traits, wobble = _shuttle_traits(request, sim, seed, (vx, vy, vz))
-    return Launch(request, (x, y, z, vx, vy, vz), aero, traits, wobble)
+    air_time_s = 0.0
+    if request.jitter:
+        air_time_s = float(np.random.default_rng([seed, zlib.crc32(request.scenario.encode()), request.trial, _AIR_STREAM]).uniform(0.0, _AIR_SPAN_S))
+    return Launch(request, (x, y, z, vx, vy, vz), aero, traits, wobble, air_time_s)
 
 
 def _shuttle_traits(

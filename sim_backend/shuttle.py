@@ -95,6 +95,13 @@ class Wind:
             omegas, phases, (a, a, a / 3.0),  # type: ignore[arg-type]
         )
 
+    def shifted(self, hall_now_s: float, air_now_s: float) -> "Wind":
+        """The same air read ``air_now_s - hall_now_s`` later: its reading at hall time t is this
+        one's at t - hall_now_s + air_now_s (the phases moved, so ``at`` costs the same)."""
+        lag = air_now_s - hall_now_s
+        phases = tuple(tuple(p + w * lag for w, p in zip(ws, ps)) for ws, ps in zip(self.omegas, self.phases))
+        return Wind(self.mean, self.gust_mps, self.omegas, phases, self.amplitudes)  # type: ignore[arg-type]
+
     def __post_init__(self) -> None:
         # The last two readings: a flight's RK4 reads the air at a step's start, twice at its middle
         # and at its end, which is the next step's start, so a memo of two halves the evaluations

@@ -117,3 +117,16 @@ def test_flags_never_depend_on_the_strategy_and_every_hit_is_reachable():
     assert [o.reachable for o in none] == [True, True, True, False]
     assert [o.shot_type for o in model] == [s.shot for s in SCENARIOS]
     assert any(o.hit for o in model)
+
+
+def test_a_hall_trial_flies_the_same_whatever_ran_before_it():
+    # The hall's air is a function of time and a serve goes when the one before it was resolved,
+    # so without each trial's own moment of the air a strategy's pace would change the next
+    # flights (and their reachable flags): SPEC's trials are independent.
+    config = CONFIG.with_overrides(sim={"preset": "hall", "seed": 5})
+    clear = SCENARIOS[2]
+    alone = run_serves(config, [clear], 1, park=True, progress=lambda *a: None).outcomes
+    after = run_serves(config, [SCENARIOS[0], clear], 1, park=True, progress=lambda *a: None).outcomes
+    assert config.sim.wind_gust_mps > 0.0 and [o.scenario for o in after] == ["drive", "clear"]
+    assert after[1].landing == pytest.approx(alone[0].landing, abs=1e-9)
+    assert after[1].reachable == alone[0].reachable
