@@ -58,7 +58,7 @@ def plot(curves: dict[str, list[dict]], path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     for name, metrics in curves.items():
         for ax, key in zip(axes, ("mean_return", "success_rate")):
-            pts = [(m["env_steps"], m[key]) for m in metrics if m[key] is not None and m[key] == m[key]]
+            pts = [(m["env_steps"], m[key]) for m in metrics if m.get("episodes", 1) > 0]  # none ended: nothing to plot
             if pts:
                 xs, ys = zip(*pts)
                 ax.plot(xs, ys, "-", marker="o", ms=2, label=name)
@@ -106,14 +106,14 @@ def main(argv: list[str] | None = None) -> int:
         manifest = train(config, tc, folder, steps=args.steps, workers=args.workers, seed=args.seed, max_wall_s=60.0 * args.budget_min)
         metrics = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines() if line.strip()]
         curves[name] = metrics
-        finite = [m for m in metrics if m["mean_return"] == m["mean_return"]]
+        ended = [m for m in metrics if m.get("episodes", 1) > 0]
         table[name] = {
             "folder": folder.name,
             "env_steps": manifest["env_steps"],
             "wall_s": manifest["wall_s"],
-            "final_return": finite[-1]["mean_return"] if finite else None,
-            "final_success_rate": finite[-1]["success_rate"] if finite else None,
-            "best_success_rate": max((m["success_rate"] for m in finite), default=None),
+            "final_return": ended[-1]["mean_return"] if ended else None,
+            "final_success_rate": ended[-1]["success_rate"] if ended else None,
+            "best_success_rate": max((m["success_rate"] for m in ended), default=None),
             "test_evaluation": manifest["test_evaluation"],
         }
     out.mkdir(parents=True, exist_ok=True)

@@ -111,7 +111,9 @@ def _episode_metrics(episodes: list[dict]) -> dict[str, float]:
     own = [e for e in episodes if not e["teacher_drove"]] or episodes
     n = len(own)
     if n == 0:
-        return {"episodes": 0, "mean_return": float("nan"), "hit_rate": float("nan"), "success_rate": float("nan"), "refused_rate": float("nan")}
+        # No episode ended in this iteration (a smoke run's short rollouts): zeros, which
+        # "episodes": 0 qualifies; NaN would make metrics.jsonl invalid JSON for strict readers.
+        return {"episodes": 0, "mean_return": 0.0, "hit_rate": 0.0, "success_rate": 0.0, "refused_rate": 0.0}
     out = {
         "episodes": n,
         "mean_return": float(np.mean([e["return"] for e in own])),
@@ -427,7 +429,8 @@ def plot_curves(metrics: list[dict], path: Path, title: str = "hamletd train") -
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     for ax, key in zip(axes, ("mean_return", "hit_rate", "success_rate")):
         for phase, colour in (("il", "tab:blue"), ("rl", "tab:orange")):
-            pts = [(m["env_steps"], m[key]) for m in metrics if m["phase"] == phase and m[key] is not None]
+            # An iteration in which no episode ended has nothing to plot (its figures are zeros).
+            pts = [(m["env_steps"], m[key]) for m in metrics if m["phase"] == phase and m.get("episodes", 1) > 0]
             if pts:
                 xs, ys = zip(*pts)
                 ax.plot(xs, ys, "o-", ms=3, color=colour, label=phase.upper())

@@ -75,3 +75,15 @@ def test_a_bad_policy_model_is_one_line_and_exit_2(tmp_path, scenarios):
     assert proc.returncode == 2
     lines = proc.stderr.splitlines()  # nothing before it: no heading, no pybullet banner
     assert len(lines) == 1 and lines[0].startswith(f"hamletd: {model}: not an ONNX file")
+
+
+def test_strategy_model_runs_pi_pm_whatever_the_config_says(tmp_path, scenarios):
+    # A config deploying the learned policy (here with no model file at all): --strategy model
+    # and none are pi_PM's arm, never the ONNX policy.
+    config = tmp_path / "c.toml"
+    config.write_text(f'[arm]\nstrategy = "learned"\n[policy]\nmodel = "{tmp_path / "absent.onnx"}"\n')
+    for strategy in ("model", "none"):
+        out = tmp_path / f"{strategy}.json"
+        assert main(["bench", "serve", "--config", str(config), "--strategy", strategy, "--trials", "1",
+                     "--scenarios", str(scenarios), "--json", str(out)]) == 0
+        assert json.loads(out.read_text())["strategy"] == strategy

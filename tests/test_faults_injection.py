@@ -73,3 +73,9 @@ def _config():
     from hamletd.config import load_config
 
     return load_config(ROOT / "hamletd.toml")
+
+
+def test_inject_without_sim_is_refused_in_one_line():
+    r = subprocess.run([sys.executable, "-m", "hamletd", "--inject", "camera_stall@1", "--duration", "1"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--sim" in r.stderr, r.stderr

@@ -71,6 +71,9 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     assert done.returncode == 2 and done.stderr.strip().count("\n") == 0 and "rl.clip_epsilon" in done.stderr
     done = _train("--out", str(tmp_path / "nothing"), "--resume", cwd=tmp_path)
     assert done.returncode == 2 and "--resume" in done.stderr and done.stderr.strip().count("\n") == 0
+    # --config after the subcommand, as every subcommand takes it (SPEC)
+    done = _train("--config", str(tmp_path / "absent.toml"), "--out", str(tmp_path / "o"), cwd=tmp_path)
+    assert done.returncode == 2 and "absent.toml" in done.stderr and done.stderr.strip().count("\n") == 0
     bad.write_text(f'[data]\nflights = "{ROOT / "policies" / "data" / "flights.jsonl"}"\n[env]\nchassis_profiles = ["nope"]\n')
     done = _train("--train-config", str(bad), "--out", str(tmp_path / "o"), cwd=tmp_path)
     assert done.returncode == 2 and "nope" in done.stderr

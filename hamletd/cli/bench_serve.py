@@ -113,8 +113,8 @@ def run(args: argparse.Namespace) -> int:
         config = config.with_overrides(chassis={"profile": args.chassis})
     if args.seed is not None:
         config = config.with_overrides(sim={"seed": args.seed})
-    if args.strategy == "learned":
-        config = config.with_overrides(arm={"strategy": "learned"})
+    # --strategy decides, whatever the config's [arm] strategy: model, teacher and none run pi_PM's arm.
+    config = config.with_overrides(arm={"strategy": "learned" if args.strategy == "learned" else "model"})
     scenarios_path = Path(args.scenarios) if args.scenarios else config.resolve_path(config.sim.scenarios)
     scenarios = load_scenarios(scenarios_path)
     heading = f"bench serve: strategy {args.strategy}, {args.trials} trials of every scenario in {scenarios_path}"

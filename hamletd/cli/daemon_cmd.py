@@ -28,8 +28,8 @@ def run(args: argparse.Namespace) -> int:
     if args.chassis is not None:
         config = config.with_overrides(chassis={"profile": args.chassis})
     inject = [parse_injection(text, len(config.chassis.active.wheels)) for text in args.inject or ()]
-    if inject and not args.sim and config.drivers.backend != "sim":
-        raise InputError("--inject: faults are injected into the simulator only (--sim)")
+    if inject and not args.sim:
+        raise InputError("--inject: faults are injected into the simulator only: add --sim")
     setup_logging(args.log_level or config.logging.level)
     result = run_service(config, duration_s=args.duration, realtime=args.realtime, log_path=args.log, inject=inject)
     print_summary(sys.stdout, result.daemon, result.session, result.wall_seconds, result.log_file)

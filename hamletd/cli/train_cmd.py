@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import argparse
 
-from hamletd.cli.common import load_config_from_args, non_negative_int, positive_int
+from hamletd.cli.common import add_config_argument, load_config_from_args, non_negative_int, positive_int
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the learned arm policy: DAgger of pi^_PM with a critic warm-up, then PPO + lambda J_SUP")
+    add_config_argument(p)
     p.add_argument("--train-config", metavar="FILE", help="training hyperparameters, TOML (default: the shipped policies/train.toml)")
     p.add_argument("--out", metavar="DIR", default="train_out", help="output folder (default: train_out)")
     p.add_argument("--steps", type=positive_int, metavar="N", help="cap on the total environment steps (both phases, in proportion)")
