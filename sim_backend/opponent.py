@@ -357,9 +357,17 @@ class Opponent:
 
     def serve(self, rally: int, robot_xy: Sequence[float], aero_length: float) -> tuple[tuple[float, float, float], Shot]:
         """The rally's first shot: a high (lift) or short (net) serve from beside the centre line,
-        struck below 1.15 m (BWF), alternating sides, into the diagonal half of the robot's court."""
-        kind = self.mix.draw(self.rng(rally, 0), SERVE_TYPES) or "lift"
+        struck below 1.15 m (BWF), alternating sides, into the diagonal half of the robot's court,
+        as the mix weighs lifts and net shots. A mix with neither opens with one of its own types
+        from the same spot at that shot's striking height (a fed shuttle): the opponent never plays
+        a type the mix leaves out (SPEC)."""
+        rng = self.rng(rally, 0)
+        kind = self.mix.draw(rng, SERVE_TYPES)
         side = 1.0 if rally % 2 == 0 else -1.0
         position = (_SERVE_X, side * _SERVE_Y, _SERVE_Z)
+        if kind is None:
+            kind = self.mix.draw(rng) or "lift"
+            low, high = SHAPES[kind].bands[0]
+            position = (_SERVE_X, side * _SERVE_Y, 0.5 * (low + high))
         # The diagonal service court: across the centre line from the server (y of the other sign).
         return position, self.shot(position, aero_length, rally, 0, kind, robot_xy, (-side,))

@@ -219,3 +219,12 @@ def test_between_serves_of_a_sim_session_the_robot_walks_home_itself(tmp_path) -
     assert before_second < 0.2 * at_hit  # and came back by itself before the next serve
     steps = np.linalg.norm(np.diff(xy, axis=0), axis=1) / np.diff(t)
     assert steps.max() < 1.2 * config.chassis.active.plant_max_speed_mps  # driven there, never moved
+
+
+def test_the_serve_is_a_lift_or_net_shot_as_weighed_and_never_a_type_left_out() -> None:
+    both = Opponent(4, mix=OpponentMix.parse("lift=1,net=1,smash=1"))
+    kinds = {both.serve(rally, (-3.6, 0.0), L)[1].kind for rally in range(20)}
+    assert kinds == {"lift", "net"}
+    for text, kind in (("smash=1", "smash"), ("clear=1", "clear")):
+        _, shot = Opponent(4, mix=OpponentMix.parse(text)).serve(0, (-3.6, 0.0), L)
+        assert shot.kind == kind

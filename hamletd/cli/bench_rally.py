@@ -44,7 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", choices=("ideal", "hall"), help="the simulated world (default: [sim] preset, hall)")
     p.add_argument("--chassis", metavar="NAME", help="the chassis profile (default: [chassis] profile)")
     p.add_argument("--opponent-mix", type=_mix, default=DEFAULT_MIX_TEXT, metavar="clear=W,drop=W,drive=W,smash=W,lift=W,net=W",
-                   help=f"the opponent's shot types and their weights, normalised; types left out are not played (default {DEFAULT_MIX_TEXT})")
+                   help=f"the opponent's shot types and their weights, normalised; types left out are not played; rallies open with a lift or net serve as the mix weighs them, else with one of its types (default {DEFAULT_MIX_TEXT})")
     p.add_argument("--json", type=output_file, metavar="FILE", help="write the SPEC JSON (and the PNG beside it)")
     p.add_argument("--plot", type=output_file, metavar="FILE.png", help="where the PNG goes (default: beside --json, else ./bench_rally.png)")
     add_config_argument(p)
