@@ -57,8 +57,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run_stereo(args: argparse.Namespace) -> int:
     from calibration.chessboard import calibrate_stereo, image_pairs
+    from hamletd.cli.common import load_config_from_args
     from hamletd.core.errors import InputError
 
+    if "config" in args:
+        load_config_from_args(args)  # the calibration does not read it, but a bad one given is still refused
     cols, rows = args.board
     pairs = image_pairs(args.left, args.right)
     print(f"calibrate stereo: {len(pairs)} image pairs, board {cols}x{rows}, squares {args.square} m")

@@ -22,7 +22,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_certs(args: argparse.Namespace) -> int:
+    from hamletd.cli.common import load_config_from_args
     from hamletd.telemetry.zenoh_certs import write_certs
+
+    if "config" in args:
+        load_config_from_args(args)  # the files do not depend on it, but a bad one given is still refused
 
     files = write_certs(Path(args.out))
     folder = files[0].parent
