@@ -79,7 +79,6 @@ def test_hit_height_flag_and_a_lower_rate(tmp_path) -> None:
         ("id,t,x,y,z\na,0.0,1,2,nan\n", "line 2: z: not a finite number: 'nan'"),
         ("id,t,x,y,z\na,0.0,1,inf,2\n", "line 2: y: not a finite number"),
         ("id,t,x,y,z\n" + "".join(f"a,{0.05 - i * 0.005:.3f},1,2,3\n" for i in range(8)), "line 3: t: time goes backwards for id 'a'"),
-        ("id,t,x,y,z\n" + "".join(f"a,{i * 0.005},1,2,3\n" for i in range(8)) + "b,0,1,2,3\nb,0.005,1,2,3\n", "id 'b': too few rows (2, at least 6 needed)"),
         ("id,t,x,y,z\n", "no observations after the header"),
         ("", "empty file"),
         ("id,t,x,y,z\na,0.0,1\n", "line 2: expected 5 fields, got 3"),
@@ -114,3 +113,15 @@ def test_a_long_gap_inside_one_id_is_bridged(tmp_path) -> None:
     assert pred["aero_length_m"] == pytest.approx(flight.aero_length, abs=0.05)
     land = flight.crossing(0.0)[1]
     assert np.hypot(pred["landing"]["x"] - land[0], pred["landing"]["y"] - land[1]) < 0.03
+
+
+def test_an_id_too_short_to_fit_is_predicted_null_on_its_own(tmp_path, capsys) -> None:
+    # SPEC: each id is predicted on its own; one the fit cannot use does not sink the others.
+    path, out = tmp_path / "obs.csv", tmp_path / "pred.json"
+    path.write_text("id,t,x,y,z\n" + "".join(f"a,{i * 0.005},{5 - 0.1 * i},0,{2 + 0.05 * i}\n" for i in range(8)) + "b,0,1,2,3\nb,0.005,1,2,3\n")
+    assert main(["predict", "--in", str(path), "--json", str(out)]) == 0
+    predictions = {p["id"]: p for p in json.loads(out.read_text())["predictions"]}
+    assert set(predictions) == {"a", "b"}
+    assert predictions["b"]["landing"] is None and predictions["b"]["hit"] is None
+    assert predictions["b"]["aero_length_m"] > 0.0
+    assert "id 'b'" in capsys.readouterr().err

@@ -25,6 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import json
+    import sys
     from pathlib import Path
 
     from calibration.rig_file import load_rig
@@ -36,7 +37,12 @@ def run(args: argparse.Namespace) -> int:
     config = load_config_from_args(args)
     rig = load_rig(config.resolve_path(config.cameras.calibration))
     hit_height = args.hit_height if args.hit_height is not None else config.planner.H_b
-    trajectories = read_observations(args.input, config.perception.min_fit_observations)
+    trajectories = read_observations(args.input)
+    least = config.perception.min_fit_observations
+    for traj in trajectories:
+        if len(traj.t) < least:
+            print(f"hamletd: note: {args.input}: line {traj.first_line}: id {traj.id!r}: {len(traj.t)} rows, fewer than the "
+                  f"{least} a fit needs: no prediction (landing and hit null)", file=sys.stderr)
     predictions = [predict_trajectory(traj, config, rig, hit_height) for traj in trajectories]
     print(f"{'id':<16} {'L (m)':>6}  {'landing t, x, y':<26}  hit at z = {hit_height:.2f} m: t, x, y")
     for pr in predictions:

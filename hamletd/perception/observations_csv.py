@@ -23,11 +23,12 @@ class Trajectory:
     first_line: int = 0
 
 
-def read_observations(path: str | Path, min_rows: int) -> list[Trajectory]:
-    """The trajectories of the file in order of first appearance, each with >= ``min_rows`` rows.
+def read_observations(path: str | Path) -> list[Trajectory]:
+    """The trajectories of the file in order of first appearance.
 
     Refused: values that cannot be a measurement (not finite, further than the input helper's
-    bound from the court, time going back within an id). Noisy rows and outliers are the tracker's.
+    bound from the court, time going back within an id). Noisy rows and outliers are the tracker's,
+    and so is an id too short to fit: SPEC predicts each id on its own (null where it cannot).
     """
     table = read_csv(path, COLUMNS, f"must have {','.join(COLUMNS)}")
     path = table.path
@@ -47,9 +48,4 @@ def read_observations(path: str | Path, min_rows: int) -> list[Trajectory]:
         traj.p.append((x, y, z))
     if not trajectories:
         raise InputError(f"{path}: no observations after the header")
-    for traj in trajectories.values():
-        if len(traj.t) < min_rows:
-            raise InputError(
-                f"{path}: line {traj.first_line}: id {traj.id!r}: too few rows ({len(traj.t)}, at least {min_rows} needed)"
-            )
     return list(trajectories.values())
