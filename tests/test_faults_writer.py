@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
 from hamletd.config import load_config
 from hamletd.core.clock import ManualClock, MonotonicClock
@@ -63,10 +64,15 @@ def test_a_killed_writer_is_restarted_off_the_loops_and_the_gap_is_marked(tmp_pa
             n += 1
     seen, up, detail = restarts[0]
     assert 0 <= seen <= up and "code -9" in detail
-    restarted = restart_log_path(path, 1)
-    (gap,) = _topic(restarted, "log/gap")
+    # One file for the run (SPEC), complete with its summary: the part logged after the restart
+    # was merged into it when the hub closed, after what the killed writer had written.
+    assert not restart_log_path(path, 1).exists()
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    (gap,) = _topic(path, "log/gap")
     assert gap["from_ns"] == seen and gap["to_ns"] == up and gap["previous_log"] == str(path) and gap["dropped_messages"] > 0
-    blobs = [m["n"] for m in _topic(restarted, "state/blob")]
+    blobs = [m["n"] for m in _topic(path, "state/blob")]
     assert blobs and blobs == sorted(blobs) and blobs[-1] == n - 1
 
 

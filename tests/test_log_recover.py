@@ -14,6 +14,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
@@ -213,3 +214,26 @@ def test_a_daemon_killed_with_its_writer_loses_at_most_half_a_second(tmp_path: P
     print(f"SIGKILL of the process group: recovered {count} messages, {loss_s * 1000:.0f} ms of daemon time lost")
     assert count > 1000  # about 1300 messages a second of simulated time
     assert -0.005 < loss_s <= 0.5, f"lost {loss_s * 1000:.0f} ms before the kill"
+
+
+def test_the_whole_messages_of_the_chunk_the_cut_goes_through_are_kept(tmp_path: Path) -> None:
+    # One open chunk of ~1 MB (several zstd blocks), cut two thirds of the way through it: what
+    # decodes of its compressed prefix is kept, record by record (SPEC: every whole message).
+    src = tmp_path / "run.mcap"
+    log = McapLog(src, chunk_bytes=4 << 20, rotate_bytes=1 << 30, metadata={"hamletd.run": {"robot_id": "t"}})
+    log.open()
+    rng = np.random.default_rng(0)
+    written = []
+    for i in range(1000):
+        data = json.dumps({"t_ns": i * 1000, "noise": rng.bytes(600).hex()}).encode()
+        log.write("state/a", SCHEMA, i * 1000, i * 1000, data)
+        written.append((i * 1000, data))
+    log.flush()
+    full = src.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(full[: int(len(full) * 0.67)])
+    out = tmp_path / "out.mcap"
+    report = recover(cut, out, chunk_bytes=1 << 16)
+    count, messages = _read_indexed(out)
+    assert report.salvaged == report.messages == count > 300
+    assert messages == written[:count]

@@ -17,9 +17,10 @@ daemon closes the hub, or dies, the writer finishes the MCAP file.
 
 A writer that dies is restarted (at most ``MAX_WRITER_RESTARTS`` times) by a thread of its own,
 never by the loops: until the new one is up, messages are dropped and counted; it logs to
-``<stem>.restartN.mcap`` (the old file is cut where the writer died: ``hamletd log recover``), and
-its first message, on ``log/gap``, says what was lost between which times. ``on_writer_restart``
-(the daemon's fault monitor) hears of each restart.
+``<stem>.restartN.mcap`` (the old file is cut where the writer died), and its first message, on
+``log/gap``, says what was lost between which times; when the hub closes, the parts are merged
+into the run's one file (``log_recover.merge``). ``on_writer_restart`` (the daemon's fault
+monitor) hears of each restart.
 
 Log times are the daemon clock at publish/record (SPEC: MCAP log_time uses the daemon clock); the
 payload's own ``t_ns`` is the MCAP publish_time.
@@ -191,6 +192,29 @@ class TelemetryHub:
         if not sender.wait_until_sent(CLOSE_TIMEOUT_S) and not sender.reader_gone:
             log.error("telemetry writer did not take the last %d messages within %.0f s: not logged", sender.backlog_messages, CLOSE_TIMEOUT_S)
         self._stop_writer()
+        self._merge_restarted_parts()
+
+    def _merge_restarted_parts(self) -> None:
+        """A run whose writer was restarted logged into ``<stem>.restartN.mcap`` after each restart,
+        the file before cut where its writer died: at the end (the loops have stopped) the parts
+        become the one complete file of the run (SPEC), the cut part's whole messages kept."""
+        if self.log_path is None or self.writer_restarts == 0:
+            return
+        parts = [self.log_path, *(restart_log_path(self.log_path, k) for k in range(1, self.writer_restarts + 1))]
+        parts = [part for part in parts if part.is_file()]
+        if len(parts) < 2:
+            return
+        from hamletd.telemetry.log_recover import merge
+
+        try:
+            report = merge(parts, self.log_path, chunk_bytes=self._config.logging.chunk_kb * 1024)
+        except Exception as exc:  # the parts stay as they are: each can still be recovered alone
+            log.error("telemetry: merging the log's %d parts into %s failed (%s); they are left as written", len(parts), self.log_path, exc)
+            return
+        for part in parts[1:]:
+            part.unlink(missing_ok=True)
+        log.info("telemetry: the writer was restarted %d times; its %d parts merged into %s (%d messages)",
+                 self.writer_restarts, len(parts), self.log_path, report.messages)
 
     @property
     def live(self) -> LiveView | None:
