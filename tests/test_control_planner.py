@@ -168,3 +168,48 @@ def test_chassis_controller_tracks_the_plan_then_goes_home_within_limits():
     board.estop = True
     stage.step(0)
     assert chassis.commands[-1].vx == 0.0 and chassis.commands[-1].vy == 0.0
+
+
+@pytest.mark.parametrize("share", [1.0, 0.7, 0.5])
+def test_the_chassis_controller_learns_what_its_plant_achieves(share):
+    # A plant at a share of the profile's acceleration, its velocity read with noise: the
+    # controller's estimate goes there within a few runs (and stays at the limit for a plant
+    # that can do it); the planner's p_base then predicts the plant, not the model.
+    from hamletd.control.chassis_controller import ChassisController, ChassisMotion
+
+    config = load_config(None)
+    limit = config.chassis.active.planner_max_accel_mps2
+    controller = ChassisController(config.planner, config.chassis.active, 0.01)
+    rng = np.random.default_rng(0)
+    x = y = vx = vy = 0.0
+    last = None
+    for k in range(600):
+        target = (4.0, 1.0) if (k // 150) % 2 == 0 else (0.0, 0.0)
+        state = ChassisState(t_ns=k * 10_000_000, x=x, y=y, alpha=0.0, vx=vx + rng.normal(0, 0.03), vy=vy + rng.normal(0, 0.03), omega=0.0)
+        last = controller.command(state, last, target)
+        ax, ay = last.vx - vx, last.vy - vy
+        step = share * limit * 0.01
+        if np.hypot(ax, ay) > step:
+            ax, ay = ax * step / np.hypot(ax, ay), ay * step / np.hypot(ax, ay)
+        vx, vy = vx + ax, vy + ay
+        x, y = x + vx * 0.01, y + vy * 0.01
+    assert controller.plant.observations >= 4
+    assert controller.plant.value == pytest.approx(share * limit, rel=0.1)
+    # From rest, the prediction covers what the plant covers in 0.3 s (a^2 t^2 / 2, not the model's).
+    end = controller.predict(ChassisMotion(0.0, 0.0, 0.0, 0.0), (10.0, 0.0), 0.3)
+    assert end.x == pytest.approx(0.5 * share * limit * 0.3 ** 2, rel=0.15)
+
+
+def test_the_papers_chassis_controller_keeps_the_profiles_acceleration():
+    from hamletd.control.chassis_controller import ChassisController
+
+    config = load_config(None).with_overrides(planner={"learn_plant_accel": False})
+    controller = ChassisController(config.planner, config.chassis.active, 0.01)
+    x = vx = 0.0
+    last = None
+    for k in range(100):
+        last = controller.command(ChassisState(t_ns=k * 10_000_000, x=x, y=0.0, alpha=0.0, vx=vx, vy=0.0, omega=0.0), last, (4.0, 0.0))
+        vx = min(vx + 0.05, last.vx)  # a plant at half the limit
+        x += vx * 0.01
+    assert controller.plant.observations == 0
+    assert controller.plant.value == config.chassis.active.planner_max_accel_mps2

@@ -8,11 +8,19 @@ planner, which runs the same steps forward without touching the hardware.
 Law (world frame): toward the target at the speed v = min(v_max, sqrt(2 a_brake d), k_p d) (d the
 distance left: cruise, brake in time, settle proportionally), the change of the commanded velocity
 limited to a_max per second (v_max, a_max: the [chassis] profile's planner limits); the heading is held at 0 by a proportional yaw rate.
+
+The plant may fall short of the profile's acceleration (load, floor, battery: the hall preset's
+chassis runs at 0.7 of it). Commanding a_max and braking on it, the chassis then arrives late and
+overshoots, and the p_base handed to the arm is where it will not be. So the controller measures
+what the plant achieves (``PlantAcceleration``: the measured velocity's change over windows in
+which every command was acceleration-limited) and brakes on, and predicts with, that; it keeps
+commanding a_max, so a plant that can do more shows it.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from hamletd.core.devices import ChassisCommand, ChassisState
@@ -51,6 +59,55 @@ def wrap_angle(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
+class PlantAcceleration:
+    """The acceleration (m/s^2) the chassis plant achieves when the commands ask for more.
+
+    Per control period the measured velocity and whether the command was acceleration-limited,
+    and in which direction it pushed. Over every ``WINDOW_S`` of limited commands pushing one way
+    (after ``SETTLE_S`` of them, the plant's lag), the measured velocity's change along the push
+    per second is one observation; the estimate moves toward it by ``GAIN``, between
+    ``FLOOR_SHARE`` of the profile's limit and the limit itself. Until the first observation it
+    is the profile's (the model is trusted until the plant says otherwise).
+    """
+
+    WINDOW_S = 0.2  # long enough that the velocity noise (a few cm/s) averages out
+    SETTLE_S = 0.05
+    GAIN = 0.3
+    FLOOR_SHARE = 0.4
+    _SAME_WAY = 0.9  # cosine between the window's first and last pushes
+
+    def __init__(self, limit_mps2: float, period_s: float) -> None:
+        self.limit = limit_mps2
+        self.value = limit_mps2
+        self.observations = 0
+        self._window = max(2, round(self.WINDOW_S / period_s))
+        self._settle = round(self.SETTLE_S / period_s)
+        self._period_s = period_s
+        self._limited = 0  # consecutive limited periods
+        self._history: deque[tuple[float, float, float, float]] = deque(maxlen=self._window + 1)  # vx, vy, push x, y
+
+    def observe(self, vx: float, vy: float, limited: bool, push_x: float, push_y: float) -> None:
+        if not limited:
+            self._limited = 0
+            self._history.clear()
+            return
+        self._limited += 1
+        if self._limited <= self._settle:
+            return
+        history = self._history
+        history.append((vx, vy, push_x, push_y))
+        if len(history) < history.maxlen:
+            return
+        v0x, v0y, p0x, p0y = history[0]
+        if p0x * push_x + p0y * push_y >= self._SAME_WAY:
+            achieved = ((vx - v0x) * push_x + (vy - v0y) * push_y) / (self._window * self._period_s)
+            bounded = min(max(achieved, self.FLOOR_SHARE * self.limit), self.limit)
+            self.value += self.GAIN * (bounded - self.value)
+            self.observations += 1
+        history.clear()
+        history.append((vx, vy, push_x, push_y))
+
+
 class ChassisController:
     def __init__(self, config: PlannerConfig, chassis: ChassisProfile, period_s: float) -> None:
         # The limits the planner assumes for this chassis (the plant may fall short of them).
@@ -59,12 +116,16 @@ class ChassisController:
         self.gain = config.position_gain
         self.heading_gain = config.heading_gain
         self.period_s = period_s
-        self._brake = _BRAKE_SHARE * chassis.planner_max_accel_mps2
+        # What the plant achieves: measured by ``command``; ``predict`` reads it too (the
+        # planner's controller is handed the chassis stage's figure through the blackboard).
+        self.plant = PlantAcceleration(self.max_accel, period_s)
+        self.learns_plant = config.learn_plant_accel
 
     def _step(
-        self, x: float, y: float, vx: float, vy: float, tx: float, ty: float, dt: float
-    ) -> tuple[float, float, float, float]:
-        """One controller period: the new commanded velocity, and the position it leads to.
+        self, x: float, y: float, vx: float, vy: float, tx: float, ty: float, dt: float, accel: float, brake_accel: float
+    ) -> tuple[float, float, float, float, bool]:
+        """One controller period: the new commanded velocity, the position it leads to, and
+        whether ``accel`` limited the change.
 
         Plain floats in and out: ``predict`` runs a hundred of these per plan.
         """
@@ -73,7 +134,7 @@ class ChassisController:
         if dist > 1e-9:
             # min(cruise, brake, settle) without the builtin's call overhead
             speed = self.max_speed
-            brake = math.sqrt(2.0 * self._brake * dist)
+            brake = math.sqrt(2.0 * _BRAKE_SHARE * brake_accel * dist)
             if brake < speed:
                 speed = brake
             settle = self.gain * dist
@@ -84,32 +145,41 @@ class ChassisController:
             wx = wy = 0.0
         ax, ay = wx - vx, wy - vy
         dv = math.hypot(ax, ay)
-        limit = self.max_accel * dt
-        if dv > limit:
+        limit = accel * dt
+        limited = dv > limit
+        if limited:
             ax, ay = ax * limit / dv, ay * limit / dv
         vx, vy = vx + ax, vy + ay
-        return x + vx * dt, y + vy * dt, vx, vy
+        return x + vx * dt, y + vy * dt, vx, vy, limited
 
     def command(self, state: ChassisState, last: ChassisCommand | None, target: tuple[float, float]) -> ChassisCommand:
         """Velocity command of this period toward ``target``, continuing from the last command."""
         if last is None or math.hypot(last.vx - state.vx, last.vy - state.vy) > _REBASE_MPS:
-            vx, vy = state.vx, state.vy
+            vx0, vy0 = state.vx, state.vy
         else:
-            vx, vy = last.vx, last.vy
-        _, _, vx, vy = self._step(state.x, state.y, vx, vy, target[0], target[1], self.period_s)
+            vx0, vy0 = last.vx, last.vy
+        _, _, vx, vy, limited = self._step(state.x, state.y, vx0, vy0, target[0], target[1], self.period_s, self.max_accel, self.plant.value)
+        if self.learns_plant:
+            push = math.hypot(vx - vx0, vy - vy0)
+            if push > 0.0:
+                self.plant.observe(state.vx, state.vy, limited, (vx - vx0) / push, (vy - vy0) / push)
+            else:
+                self.plant.observe(state.vx, state.vy, False, 0.0, 0.0)
         omega = min(max(-self.heading_gain * wrap_angle(state.alpha), -MAX_YAW_RATE), MAX_YAW_RATE)
         return ChassisCommand(vx, vy, omega)
 
     def predict(self, start: ChassisMotion, target: tuple[float, float], duration_s: float) -> ChassisMotion:
-        """Where the law takes the chassis in ``duration_s`` (p_base when the duration is t_avail)."""
+        """Where the law takes the chassis in ``duration_s`` (p_base when the duration is t_avail),
+        at the acceleration the plant achieves."""
         x, y, vx, vy = start.x, start.y, start.vx, start.vy
         t = 0.0
         tx, ty = target
         period, step = self.period_s, self._step
+        accel = self.plant.value
         while t < duration_s - 1e-9:
             left = duration_s - t
             dt = left if left < period else period  # min() without the builtin's call overhead
-            x, y, vx, vy = step(x, y, vx, vy, tx, ty, dt)
+            x, y, vx, vy, _ = step(x, y, vx, vy, tx, ty, dt, accel, accel)
             t += dt
             if abs(x - tx) < 1e-4 and abs(y - ty) < 1e-4 and abs(vx) < 1e-3 and abs(vy) < 1e-3:
                 return ChassisMotion(tx, ty, 0.0, 0.0)

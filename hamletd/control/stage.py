@@ -167,6 +167,8 @@ class ControlStage(Stage):
         arm_state = board.arm
         if arm_state is None or not np.isfinite(arm_state.q).all():
             return
+        if board.chassis_plant_accel_mps2 is not None:
+            self.planner.controller.plant.value = board.chassis_plant_accel_mps2  # p_base at what the plant achieves
         self._plan_if_due(t_ns)
         plan = self.planner.tick(t_ns)
         board.plan = plan
@@ -398,6 +400,7 @@ class ChassisControlStage(Stage):
             target = self.home if plan is None else (float(plan.p_hat_tar[0]), float(plan.p_hat_tar[1]))
             command = self.controller.command(state, self._last, target)
             self._last = command
+            board.chassis_plant_accel_mps2 = self.controller.plant.value
         self.chassis.write(t_ns, command)
         self.telemetry.record(RAW_CHASSIS_COMMAND, ChassisCommandLog(t_ns, command.vx, command.vy, command.omega))
         board.chassis_command = command

@@ -66,6 +66,7 @@ class Blackboard:
     plan: ChassisPlan | None = None
     arm_command: ArmCommandMsg | None = None
     chassis_command: ChassisCommand | None = None
+    chassis_plant_accel_mps2: float | None = None  # what the chassis plant achieves (the chassis controller's estimate)
     # written by the command stage (ctl/mode, ctl/estop); the actuator guards drop mode to "idle"
     # on a device fault
     mode: Mode = "idle"
