@@ -49,12 +49,17 @@ class Launch:
     air_time_s: float = 0.0  # the hall air's time at the launch, for an independent trial
 
 
+def _trial_rng(request: ServeRequest, seed: int, *stream: int) -> np.random.Generator:
+    """The generator of one trial of a scenario (the launch's; ``stream`` names the others)."""
+    return np.random.default_rng([seed, zlib.crc32(request.scenario.encode()), request.trial, *stream])
+
+
 def jittered_launch(request: ServeRequest, sim: SimConfig, seed: int) -> Launch:
     """The launch a request gets in trial ``request.trial`` under ``seed`` (exact without jitter)."""
     vx, vy, vz = request.velocity
     aero = request.aero_length_m if request.aero_length_m is not None else sim.aero_length_m
     if request.jitter:
-        rng = np.random.default_rng([seed, zlib.crc32(request.scenario.encode()), request.trial])
+        rng = _trial_rng(request, seed)
         e_speed, e_elev, e_azim, e_aero = rng.standard_normal(4)
         speed = math.sqrt(vx * vx + vy * vy + vz * vz) * max(_MIN_FACTOR, 1.0 + sim.launch_speed_jitter * e_speed)
         spread = math.radians(sim.launch_angle_jitter_deg)
@@ -68,7 +73,7 @@ def jittered_launch(request: ServeRequest, sim: SimConfig, seed: int) -> Launch:
     traits, wobble = _shuttle_traits(request, sim, seed, (vx, vy, vz))
     air_time_s = 0.0
     if request.jitter:
-        air_time_s = float(np.random.default_rng([seed, zlib.crc32(request.scenario.encode()), request.trial, _AIR_STREAM]).uniform(0.0, _AIR_SPAN_S))
+        air_time_s = float(_trial_rng(request, seed, _AIR_STREAM).uniform(0.0, _AIR_SPAN_S))
     return Launch(request, (x, y, z, vx, vy, vz), aero, traits, wobble, air_time_s)
 
 
@@ -80,7 +85,7 @@ def _shuttle_traits(
     if not wobbles and sim.shuttle_asymmetry == 0.0 and sim.shuttle_high_speed_gain == 0.0:
         return NOMINAL, None
     if request.jitter:
-        rng = np.random.default_rng([seed, zlib.crc32(request.scenario.encode()), request.trial, _TRAITS_STREAM])
+        rng = _trial_rng(request, seed, _TRAITS_STREAM)
         angle_f, decay_f = rng.uniform(*_WOBBLE_ANGLE_SPAN), rng.uniform(*_WOBBLE_DECAY_SPAN)
         lean_phase, asymmetry_phase = rng.uniform(0.0, 2.0 * math.pi, 2)
     else:

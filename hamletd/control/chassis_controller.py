@@ -86,11 +86,14 @@ class PlantAcceleration:
         self._limited = 0  # consecutive limited periods
         self._history: deque[tuple[float, float, float, float]] = deque(maxlen=self._window + 1)  # vx, vy, push x, y
 
-    def observe(self, vx: float, vy: float, limited: bool, push_x: float, push_y: float) -> None:
-        if not limited:
+    def observe(self, vx: float, vy: float, push: tuple[float, float] | None) -> None:
+        """This period's measured velocity, and the unit direction the command's change was
+        acceleration-limited in (None: it was not)."""
+        if push is None:
             self._limited = 0
             self._history.clear()
             return
+        push_x, push_y = push
         self._limited += 1
         if self._limited <= self._settle:
             return
@@ -160,11 +163,11 @@ class ChassisController:
             vx0, vy0 = last.vx, last.vy
         _, _, vx, vy, limited = self._step(state.x, state.y, vx0, vy0, target[0], target[1], self.period_s, self.max_accel, self.plant.value)
         if self.learns_plant:
-            push = math.hypot(vx - vx0, vy - vy0)
-            if push > 0.0:
-                self.plant.observe(state.vx, state.vy, limited, (vx - vx0) / push, (vy - vy0) / push)
-            else:
-                self.plant.observe(state.vx, state.vy, False, 0.0, 0.0)
+            push = None
+            if limited:  # the change is then the limit's length, never zero
+                size = math.hypot(vx - vx0, vy - vy0)
+                push = ((vx - vx0) / size, (vy - vy0) / size)
+            self.plant.observe(state.vx, state.vy, push)
         omega = min(max(-self.heading_gain * wrap_angle(state.alpha), -MAX_YAW_RATE), MAX_YAW_RATE)
         return ChassisCommand(vx, vy, omega)
 
