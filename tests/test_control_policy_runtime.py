@@ -73,3 +73,26 @@ def test_observation_history_pads_then_slides():
         h.push(np.full(5, float(i)), np.zeros(3))
     a = h.array()
     assert a[0, 0] == 1.0 and a[-1, 0] == 8.0  # oldest first
+
+
+def test_each_inference_answers_its_own_observation_as_a_plain_session_run_does():
+    """The runtime runs on buffers bound once: a stale or shared buffer would repeat an answer."""
+    import onnxruntime as ort
+
+    from hamletd.config import load_config
+
+    config = load_config(None)
+    path = config.resolve_path(config.policy.model)
+    runtime = load(path)
+    plain = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(3)
+    answers = []
+    for _ in range(20):
+        observation = rng.normal(0.0, 1.0, (8, 8))  # float64, as the observation builder gives it
+        out = runtime.infer(observation)
+        expected = plain.run(None, {"obs": observation.astype(np.float32)})[0]
+        assert out.dtype == np.float64 and np.array_equal(out, expected.astype(np.float64))
+        answers.append(out)
+    assert answers[0] is not answers[1] and not np.array_equal(answers[0], answers[1])
+    answers[0][:] = 99.0  # a caller writing into its answer does not reach the next one
+    assert not np.any(runtime.infer(np.zeros((8, 8))) == 99.0)
