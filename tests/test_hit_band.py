@@ -1,6 +1,8 @@
 """Hit selection beyond one height (issue #13): the reach band where the flight does not come down
 through H_b within reach, the paper's H_b rule where it does."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -93,3 +95,30 @@ def test_the_chassis_target_follows_a_band_hit(setup):
     # The racket in the planned posture with the chassis at p_tar is at the band point.
     face = np.array([state.p_tar[0] + state.face_offset[0], state.p_tar[1] + state.face_offset[1], state.face_offset[2]])
     np.testing.assert_allclose(face, target.p, atol=0.02)
+
+
+def test_a_flight_planned_on_the_band_returns_to_the_paper_rule_once_its_H_b_crossing_is_in_reach(setup):
+    """An early F^_o that puts a deep clear's H_b crossing out of reach plans it on the band; the
+    band's best point then moves from plan to plan (heights, sides), so once the settled fit comes
+    down through H_b within reach the paper's rule takes the flight over, and keeps it."""
+    _, _, _, selector = setup
+    prediction = prediction_at(0, 1, CLEAR, L, H_B)
+    t_ns = int(0.3 * NS_PER_S)
+    later = prediction_at(t_ns, 1, sample_states(CLEAR, L, 0.3 / 60, 60)[-1], L, H_B)
+    paper = select_hit(later, t_ns, 0.3, None)
+    assert paper is not None and paper.at_fixed_height
+    # What the first plan chose: a band point of this flight (from an early, wrong fit).
+    on_band = selector.select(prediction_at(0, 1, DRIVE, L, H_B), 0, None, HOME, None)
+    assert on_band is not None and on_band.in_band
+    # planned for the same flight (id 1) and not frozen yet (its time well ahead)
+    planned = dataclasses.replace(on_band, t_h_ns=paper.t_h_ns)
+    target = selector.select(later, t_ns, None, HOME, planned)
+    assert target == paper
+    # Kept from then on: the next plan holds the paper's target as planned.
+    assert selector.select(later, t_ns, None, HOME, target) == paper
+    # An H_b crossing the chassis cannot reach stays on the band.
+    far = ChassisState(t_ns=t_ns, x=-1.0, y=3.4, alpha=0.0, vx=0.0, vy=0.0, omega=0.0)
+    late_ns = paper.t_h_ns - int(0.4 * NS_PER_S)
+    late = prediction_at(late_ns, 1, sample_states(CLEAR, L, late_ns / NS_PER_S / 200, 200)[-1], L, H_B)
+    kept = selector.select(late, late_ns, None, far, planned)
+    assert kept is None or kept.in_band

@@ -274,6 +274,19 @@ class HitSelector:
                 or self._reaches(fixed, t_ns, p0, v0)
             ):
                 return fixed
+        elif (planned.t_h_ns - t_ns) / NS_PER_S > self.T_b:
+            # Planned on the band, p_tar not frozen yet: an early F^_o may have put the H_b
+            # crossing out of reach (past the baseline, too soon). Once the flight comes down
+            # through H_b within reach after all, the paper's rule takes over for good (the band's
+            # best point moves as its margins change; the H_b crossing of a settled fit does not).
+            fixed = select_hit(prediction, t_ns, self.T_b, racket_at_base)
+            if (
+                fixed is not None
+                and fixed.at_fixed_height
+                and (fixed.t_h_ns - t_ns) / NS_PER_S > self.T_b
+                and self._reaches(fixed, t_ns, p0, v0)
+            ):
+                return fixed
         if prediction.hit is not None and not _finite(prediction.hit.p, prediction.hit.v):
             return None  # a broken prediction, not a flight without a crossing
         if planned is not None and planned.in_band and (planned.t_h_ns - t_ns) / NS_PER_S <= self.T_b:
