@@ -12,12 +12,15 @@ the reachable workspace (a drive flat at chest height, a net shot under it, a sm
 soon) is played anyway. The hit point is then chosen from the reach band (``HitBand``: the face
 heights the arm meets with a forward stroke, between the low posture and just below full
 extension), forehand, front or backhand (the arm yaw turned either side of the stroke), early or
-late along the flight: the point and side that maximise the time margin, the time until the
-shuttle gets there minus the time the chassis (time-optimal within the planner's limits,
-``hamletd.core.reach``) and the swing need to get the racket there. The side chosen is kept unless
-another is better by ``_SIDE_SWITCH_S``. Once t_avail <= T_b such a target is refined like the
+late along the flight, by its time margin: the time until the shuttle gets there minus the time
+the chassis (time-optimal within the planner's limits, ``hamletd.core.reach``) and the swing need
+to get the racket there. Margin up to ``_COMFORT_S`` counts; past it the point nearer H_b wins, so
+a flight with time to spare keeps one point instead of drifting to whichever sample has the most
+margin at each plan. The point and the side chosen are kept unless another scores better by
+``_POINT_SWITCH_S`` / ``_SIDE_SWITCH_S``. Once t_avail <= T_b such a target is refined like the
 H_b one, toward the racket at p_base. Clears, lifts and drops that descend through H_b within
-reach keep the paper's rule untouched.
+reach keep the paper's rule untouched, and a flight an early fit put on the band goes back to it
+once its H_b crossing comes within reach.
 
 Odd predictions (none, non-finite numbers, a hit already past) give no target, never an error.
 """
@@ -51,6 +54,10 @@ SIDE_YAW_RAD = 0.6  # forehand / backhand: the arm yaw turned this far either si
 _BAND_STEP_M = 0.1  # heights at which the hitting posture's face offset is tabulated
 _BAND_DT = 0.01  # s between the candidate points of F^_o in the band search
 _SIDE_SWITCH_S = 0.1  # another side must give this much more margin to replace the one planned
+_POINT_SWITCH_S = 0.1  # and so must a point more than _SAME_POINT_S from the planned one's time
+_SAME_POINT_S = 0.03
+_COMFORT_S = 0.25  # a time margin past this is worth no more...
+_HEIGHT_COST_S_PER_M = 0.2  # ...than a point this much nearer H_b (s per metre), the stroke the arm is shaped for
 _STRAY_M = 0.05  # a chassis goal moved further than this by the court's bounds cannot serve the point
 _STROKE_NORMAL = np.array((1.0, 0.0, 0.3)) / math.hypot(1.0, 0.3)  # a forward stroke, slightly upward
 
@@ -324,18 +331,25 @@ class HitSelector:
         if not index.size:
             return None
         lead = times[index] - (t_ns - t0) / NS_PER_S  # seconds from now until the shuttle is there
-        best: tuple[float, int, int] | None = None  # (margin, sample, side)
-        planned_side = planned.side if planned is not None and planned.in_band else None
+        best: tuple[float, int, int] | None = None  # (score, sample, side)
+        in_band = planned is not None and planned.in_band
+        planned_side = planned.side if in_band else None
+        # Margin beyond the comfortable buys nothing; the height then decides, so a flight with
+        # time to spare keeps one point from plan to plan instead of the latest of its margins.
+        height_cost = _HEIGHT_COST_S_PER_M * np.abs(states[index, 2] - band.H_b)
+        if in_band:
+            moved = np.abs(t0 + times[index] * NS_PER_S - planned.t_h_ns) > _SAME_POINT_S * NS_PER_S
+            height_cost = height_cost + _POINT_SWITCH_S * moved
         for side_index, side in enumerate(band.sides):
             goals = states[index, :2] - band.face_offset(states[index, 2], side_index)
             need = chassis_times(p0, v0, goals, self.limits.max_speed, self.limits.max_accel)
-            margin = lead - np.maximum(need, self.swing_time_s)
-            margin[~_on_robot_half(goals)] = -np.inf
+            score = np.minimum(lead - np.maximum(need, self.swing_time_s), _COMFORT_S) - height_cost
+            score[~_on_robot_half(goals)] = -np.inf
             if planned_side is not None and side != planned_side:
-                margin = margin - _SIDE_SWITCH_S
-            i = int(np.argmax(margin))
-            if np.isfinite(margin[i]) and (best is None or margin[i] > best[0]):
-                best = (float(margin[i]), int(index[i]), side_index)
+                score = score - _SIDE_SWITCH_S
+            i = int(np.argmax(score))
+            if np.isfinite(score[i]) and (best is None or score[i] > best[0]):
+                best = (float(score[i]), int(index[i]), side_index)
         if best is None:
             return None
         _, i, side_index = best
