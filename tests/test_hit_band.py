@@ -122,3 +122,19 @@ def test_a_flight_planned_on_the_band_returns_to_the_paper_rule_once_its_H_b_cro
     late = prediction_at(late_ns, 1, sample_states(CLEAR, L, late_ns / NS_PER_S / 200, 200)[-1], L, H_B)
     kept = selector.select(late, late_ns, None, far, planned)
     assert kept is None or kept.in_band
+
+
+def test_a_band_point_planned_is_kept_while_no_other_scores_clearly_better(setup):
+    """Re-planning a drive must not move its point along the flight for a little more margin."""
+    _, _, band, selector = setup
+    prediction = prediction_at(0, 1, DRIVE, L, H_B)
+    fresh = selector.select(prediction, 0, None, HOME, None)
+    assert fresh is not None and fresh.in_band
+    # A plan that had chosen a point 60 ms later on the same flight and side.
+    dt = fresh.t_h_ns / NS_PER_S + 0.06
+    later_point = sample_states(DRIVE, L, dt / 100, 100)[-1]
+    assert band.z_low <= later_point[2] <= band.z_high
+    planned = dataclasses.replace(fresh, t_h_ns=fresh.t_h_ns + int(0.06 * NS_PER_S), p=later_point[:3].copy(), v=later_point[3:].copy())
+    kept = selector.select(prediction, 0, None, HOME, planned)
+    assert kept is not None and kept.in_band and kept.side == planned.side
+    assert abs(kept.t_h_ns - planned.t_h_ns) <= 0.03 * NS_PER_S
