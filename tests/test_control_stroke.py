@@ -125,3 +125,22 @@ def test_re_planning_keeps_the_reference_smooth():
     after = arm.trajectory.state_at(t_replan)
     assert np.allclose(before.q, after.q) and np.allclose(before.qd, after.qd) and np.allclose(before.qdd, after.qdd)
     assert arm.committed(t_replan, 1)
+
+
+def test_a_swing_into_a_point_the_arm_cannot_reach_commits_to_nothing():
+    """A hit time chosen on a drive's first fit put the shuttle 1.5 m from the racket; the swing
+    must not hold on to it (the hit is chosen again on the settled fit)."""
+    kin = ArmKinematics(CONFIG.resolve_path(CONFIG.arm.urdf))
+    arm = ModelArm(kin, CONFIG.arm)
+    hit, stroke, chassis = _goal(kin, arm)
+    arm.rebase(0, np.array(CONFIG.arm.ready_pose))
+    far = HitTarget(1, hit.t_h_ns, hit.p + np.array([1.5, 0.0, 0.0]), hit.v, 4.6, True)
+    goal = arm.aim(far, stroke, chassis.chassis_xy, 0.0, chassis.q)
+    assert goal.position_error_m > 0.5
+    arm.plan_swing(int(0.2 * NS_PER_S), goal)
+    inside = int(0.93 * NS_PER_S)
+    assert arm.swing_start_ns is not None and inside >= arm.swing_start_ns
+    assert not arm.committed(inside, 1)
+    # The reachable goal at the same time binds.
+    arm.plan_swing(inside, arm.aim(hit, stroke, chassis.chassis_xy, 0.0, chassis.q))
+    assert arm.committed(inside, 1)

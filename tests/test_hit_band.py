@@ -138,3 +138,25 @@ def test_a_band_point_planned_is_kept_while_no_other_scores_clearly_better(setup
     kept = selector.select(prediction, 0, None, HOME, planned)
     assert kept is not None and kept.in_band and kept.side == planned.side
     assert abs(kept.t_h_ns - planned.t_h_ns) <= 0.03 * NS_PER_S
+
+
+def test_a_freeze_decided_on_an_H_b_crossing_is_decided_again_when_the_flight_goes_to_the_band(setup):
+    """A drive's first fit crossed H_b 0.17 s ahead (planned once, frozen at once); the settled
+    fit has no crossing and a band point further ahead: p_tar follows the new target."""
+    config, kinematics, band, selector = setup
+    controller = ChassisController(config.planner, config.chassis.active, 1.0 / config.loops.chassis_hz)
+    planner = ChassisPlanner(config.planner, kinematics, np.asarray(config.arm.hit_posture), controller, band)
+    normal = np.array([1.0, 0.0, 0.3])
+    early = select_hit(prediction_at(0, 1, CLEAR, L, H_B), 0, 0.3, None)
+    soon = dataclasses.replace(early, t_h_ns=int(0.17 * NS_PER_S), p=np.array([-1.4, -0.25, H_B]))
+    first = planner.plan(0, 0, HOME, None, soon, normal)
+    assert first.frozen
+    band_hit = selector.select(prediction_at(0, 1, DRIVE, L, H_B), 0, None, HOME, None)
+    assert band_hit.in_band and band_hit.t_h_ns > int(0.3 * NS_PER_S)
+    second = planner.plan(0, 0, HOME, None, band_hit, normal)
+    assert not second.frozen
+    face = np.array([second.p_tar[0] + second.face_offset[0], second.p_tar[1] + second.face_offset[1], second.face_offset[2]])
+    np.testing.assert_allclose(face, band_hit.p, atol=0.02)
+    # A band target already frozen for stays frozen.
+    t_late = band_hit.t_h_ns - int(0.2 * NS_PER_S)
+    assert planner.plan(t_late, 0, HOME, None, band_hit, normal).frozen

@@ -95,6 +95,10 @@ class ChassisPlanner:
             started, p_init = s.started_ns, s.p_init
         t_avail = (hit.t_h_ns - t_ns) / NS_PER_S
         frozen = s is not None and (s.frozen or t_avail <= self.config.T_b)
+        if frozen and s is not None and hit.in_band != s.hit.in_band and t_avail > self.config.T_b:
+            # The hit p_tar was frozen for is gone (a drive's first fit crossing H_b 0.17 s ahead
+            # that the settled fit does not): the freeze is decided again on the new target.
+            frozen = False
         if s is None or not frozen:
             alpha = self.controller.predict_heading(chassis.alpha, t_avail)
             posture = self.band.preferred_posture(float(hit.p[2]), hit.side) if hit.in_band and self.band is not None else self.hit_posture

@@ -38,6 +38,7 @@ _LIMIT_MARGIN = 0.05  # rad kept from the joint limits by planned swings
 _SPEED_SHARE = 0.95  # planned joint speeds stay under this share of the URDF limits
 _MIN_READY_S = 0.25
 _REBASE_RAD = 0.35  # the reference is re-based on the measured angles when this far off
+_UNREACHED_M = 0.15  # a swing goal whose face the IK left further than this from the hit point binds nothing
 
 
 @dataclass(frozen=True)
@@ -158,12 +159,15 @@ class ModelArm:
         self.swing_start_ns = None
 
     def committed(self, t_ns: int, flight_id: int) -> bool:
-        """The swing into this flight's goal is under way: its hit time is no longer re-chosen."""
+        """The swing into this flight's goal is under way: its hit time is no longer re-chosen.
+        A goal the IK could not reach (a hit time chosen on an early fit, the shuttle far from the
+        racket then) is no commitment: the hit is chosen again."""
         return (
             self.goal is not None
             and self.goal.flight_id == flight_id
             and self.swing_start_ns is not None
             and t_ns >= self.swing_start_ns
+            and self.goal.position_error_m <= _UNREACHED_M
         )
 
     @staticmethod
