@@ -41,28 +41,49 @@ class _Supervisor(Stage):
             self.daemon.executive.request_stop()
 
 
+class _Watcher(Stage):
+    """Hands ``observe(t_ns, world, control)`` every tick of its loop (a trace of the run)."""
+
+    name = "bench_watcher"
+
+    def __init__(self, world: SimWorld, observe: Callable[[int, SimWorld, ControlStage], None]) -> None:
+        self._world, self._observe = world, observe
+        self.control: ControlStage | None = None
+
+    def step(self, t_ns: int) -> None:
+        if self.control is not None:
+            self._observe(t_ns, self._world, self.control)
+
+
 def run_on_simulator(
     config: HamletConfig,
     prepare: Callable[[SimWorld], None],
     on_tick: Callable[[SimWorld], bool],
     max_sim_s: float,
     teacher_factory: Callable[[TruthSource], PrivilegedTeacher] | None = None,
+    observe: Callable[[int, SimWorld, ControlStage], None] | None = None,
 ) -> SimulatorRun:
     """The daemon on the simulator in lockstep until ``on_tick(world)`` says it is done.
 
     ``prepare(world)`` queues the serves; ``on_tick`` runs at 20 Hz of simulated time (progress,
     the next shot of a rally). ``teacher_factory(truth)`` gives the ControlStage a privileged
-    teacher (training, pi^_PM).
+    teacher (training, pi^_PM). ``observe(t_ns, world, control)``, if given, is called at the control
+    rate (``hamletd.wiring.serve_trace``).
     """
     backend = build_backend(config)
     world = backend.world
     try:
         prepare(world)
         supervisor = _Supervisor(world, on_tick)
+        loops = [Loop(supervisor.name, SUPERVISOR_HZ, [supervisor])]
+        watcher = _Watcher(world, observe) if observe is not None else None
+        if watcher is not None:
+            loops.append(Loop(watcher.name, config.loops.control_hz, [watcher]))
         teacher = teacher_factory(world.truth) if teacher_factory is not None else None
-        daemon = build_daemon(config, backend, NullTelemetry(), mode="run", teacher=teacher,
-                              extra_loops=[Loop(supervisor.name, SUPERVISOR_HZ, [supervisor])])
+        daemon = build_daemon(config, backend, NullTelemetry(), mode="run", teacher=teacher, extra_loops=loops)
         supervisor.daemon = daemon
+        if watcher is not None:
+            watcher.control = daemon.control
         backend.open()
         wall = WallTimer()
         daemon.run(seconds_to_ns(max_sim_s))
