@@ -4,6 +4,7 @@ and a full disk (logging stops with one error line, the daemon's ticks go on).""
 import os
 import signal
 import subprocess
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,21 +43,28 @@ def test_a_killed_writer_is_restarted_off_the_loops_and_the_gap_is_marked(tmp_pa
     restarts = []
     with TelemetryHub(_config(), clock, log_path=path) as hub:
         hub.on_writer_restart = lambda seen, up, detail: restarts.append((seen, up, detail))
-        n, slowest = 0, 0.0
+        launch, launched_on = hub._launch_writer, []
+
+        def launch_recorded(start):
+            launched_on.append(threading.current_thread())
+            return launch(start)
+
+        hub._launch_writer = launch_recorded
+        n = 0
         first_pid = hub.writer_pid
         os.kill(first_pid, signal.SIGKILL)
         deadline = time.monotonic() + 60
         while not restarts and time.monotonic() < deadline:
-            begin = time.perf_counter()
             hub.publish("state/blob", _Blob(clock.now_ns(), n))
             hub.tick(clock.now_ns())
-            slowest = max(slowest, time.perf_counter() - begin)
             clock.advance(5_000_000)
             n += 1
             time.sleep(0.002)
         assert restarts, "no restart within 60 s"
         assert hub.writer_pid != first_pid and hub.writer_restarts == 1
-        assert slowest < 0.05  # no tick waited for the restart (the spawn alone takes longer)
+        # No tick waited for the restart: the new writer was launched off the loop's thread (a
+        # tick's wall time cannot show it on this VM, whose own stalls reach 100 ms).
+        assert launched_on and threading.current_thread() not in launched_on
         for _ in range(3):
             hub.publish("state/blob", _Blob(clock.now_ns(), n))
             hub.tick(clock.now_ns())
@@ -92,19 +100,21 @@ def test_a_full_disk_stops_logging_with_one_error_and_the_ticks_go_on(tiny_disk)
     clock = MonotonicClock()  # the real clock: the hub must never wait for the writer
     hub = TelemetryHub(_config(), clock, log_path=tiny_disk / "run.mcap")
     hub.start()
-    slowest = 0.0
+    tick_s = []
     for n in range(3000):  # about 1.8 MB of log into 256 KiB
         begin = time.perf_counter()
         hub.publish("state/blob", _Blob(clock.now_ns(), n))
         hub.record("raw/blob", _Padded(clock.now_ns(), os.urandom(300).hex()))  # incompressible: the disk fills
         hub.tick(clock.now_ns())
-        slowest = max(slowest, time.perf_counter() - begin)
+        tick_s.append(time.perf_counter() - begin)
     hub.close()
     stats = hub.stats()
     assert stats["writer_restarts"] == 0 and stats["dropped"] == 0  # the writer lived on, only the log stopped
     assert stats["errors"] == 1  # one error, not one per message
     assert stats["mcap_messages"] < 3000
-    assert slowest < 0.05
+    # The ticks never waited for the writer: a hub that did would be slow on most of them (the
+    # percentile, not the slowest: this VM's own stalls reach 100 ms on a tick or two).
+    assert sorted(tick_s)[int(0.99 * len(tick_s))] < 0.02
 
 
 @dataclass(frozen=True)

@@ -332,7 +332,7 @@ class TelemetryHub:
     def _restart(self, start: WriterStart, old: tuple) -> None:
         """Restart thread: reap the dead writer, launch a new one, hand it to the loop thread."""
         process, replies, reply_thread = old
-        process.wait()
+        exit_code = process.wait()
         if reply_thread is not None:
             reply_thread.join()  # it reads the dead writer's pipe up to EOF
         begin = WallTimer.now_ns()
@@ -341,7 +341,7 @@ class TelemetryHub:
         except Exception as exc:
             log.error("telemetry writer could not be restarted: %s; the loops go on without it", exc)
             return
-        self._restarted = (*launched, (WallTimer.now_ns() - begin) / 1e6)
+        self._restarted = (*launched, (WallTimer.now_ns() - begin) / 1e6, exit_code)
 
     def _install_restarted(self, now_ns: int) -> None:
         """Loop thread: the new writer takes over; its first message marks the gap."""
@@ -352,7 +352,7 @@ class TelemetryHub:
         old_sender = self._sender
         assert old_sender is not None
         dead_frames_fd, dead_replies = self._frames_fd, self._replies
-        self._process, self._frames_fd, self._sender, self._replies, _ready, wall_ms = restarted
+        self._process, self._frames_fd, self._sender, self._replies, _ready, wall_ms, exit_code = restarted
         # The dead writer's pipes: only this thread wrote to the one, its reply thread has ended on the other.
         os.close(dead_frames_fd)
         assert dead_replies is not None
@@ -361,6 +361,8 @@ class TelemetryHub:
         self._writer_gone_reported = False
         from_ns, dropped_before, previous, reason = self._gap
         self._gap = None
+        # Seen as a pipe nobody read before the process was reaped: its exit code is known now.
+        reason = f"writer process exited (code {exit_code})" if exit_code is not None else reason
         dropped = old_sender.dropped_messages - dropped_before
         self._dropped_before_restarts += old_sender.dropped_messages
         self._tick_messages.insert(0, (LOG_GAP, RECORD, _Gap(now_ns, from_ns, dropped, previous, reason), now_ns))
