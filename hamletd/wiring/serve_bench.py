@@ -16,6 +16,7 @@ import numpy as np
 
 from hamletd.config import HamletConfig
 from hamletd.control.policy_runtime import ArmPolicyRuntime
+from hamletd.control.stage import ControlStage
 from hamletd.control.teacher import PrivilegedTeacher
 from hamletd.core.court import (
     DOUBLES_LONG_SERVICE_INSET,
@@ -27,6 +28,7 @@ from hamletd.core.court import (
 from hamletd.core.truth import TruthSource
 from hamletd.wiring.sim_harness import run_on_simulator
 from sim_backend.scenarios import SHOT_TYPES, plan_serves
+from sim_backend.world import SimWorld
 
 # A serve is resolved well within this (flight, stroke and return); a bound on a stuck run.
 MAX_SIM_S_PER_SERVE = 20.0
@@ -114,8 +116,10 @@ def run_serves(
     park: bool,
     progress: Callable[[int, int, list], None],
     teacher_factory: Callable[[TruthSource], PrivilegedTeacher] | None = None,
+    observe: Callable[[int, SimWorld, ControlStage], None] | None = None,
 ) -> ServeRun:
-    """Serve every scenario ``trials`` times against the daemon, each serve an independent trial."""
+    """Serve every scenario ``trials`` times against the daemon, each serve an independent trial
+    (``observe``: ``run_on_simulator``'s, a trace of the run)."""
     requests = plan_serves(scenarios, trials)
 
     def prepare(world) -> None:
@@ -128,7 +132,7 @@ def run_serves(
         progress(len(outcomes), len(requests), outcomes)
         return world.referee.all_serves_done
 
-    run = run_on_simulator(config, prepare, on_tick, MAX_SIM_S_PER_SERVE * len(requests), teacher_factory)
+    run = run_on_simulator(config, prepare, on_tick, MAX_SIM_S_PER_SERVE * len(requests), teacher_factory, observe)
     control = run.control
     latencies = list(control.policy.latencies_ns) if control.policy is not None else []
     return ServeRun(run.world.referee.outcomes, run.world.sim_seconds, run.wall_seconds, control.fallbacks, control.swings, latencies)

@@ -23,9 +23,8 @@ from hamletd.config import HamletConfig, load_config
 from hamletd.control.stage import ControlStage
 from hamletd.core.clock import NS_PER_S
 from hamletd.core.errors import InputError
-from hamletd.wiring.serve_bench import MAX_SIM_S_PER_SERVE, upper_bound_teacher
-from hamletd.wiring.sim_harness import run_on_simulator
-from sim_backend.scenarios import load_scenarios, plan_serves
+from hamletd.wiring.serve_bench import run_serves, upper_bound_teacher
+from sim_backend.scenarios import load_scenarios
 from sim_backend.world import SimWorld
 
 DEFAULT_SCENARIOS = "sim_backend/scenarios/all_shots.json"
@@ -63,12 +62,11 @@ def _row(t_ns: int, world: SimWorld, control: ControlStage) -> list | None:
 
 
 def trace(config: HamletConfig, scenarios: list, trials: int, strategy: str, out: Path) -> list:
-    """Serve and trace; the referee's outcomes."""
+    """Serve as bench serve does (on the simulator, pi_PM's arm) and trace; the outcomes."""
+    config = config.with_overrides(drivers={"backend": "sim"}, arm={"strategy": "model"})
     teacher_factory = None
     if strategy == "teacher":
         config, teacher_factory = upper_bound_teacher(config)
-    config = config.with_overrides(arm={"strategy": "model"})
-    requests = plan_serves(scenarios, trials)
     with open(out, "w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f)
         writer.writerow(COLUMNS)
@@ -78,11 +76,9 @@ def trace(config: HamletConfig, scenarios: list, trials: int, strategy: str, out
             if row is not None:
                 writer.writerow([f"{v:.4f}" if isinstance(v, float) else v for v in row])
 
-        run = run_on_simulator(
-            config, lambda world: world.referee.queue_serves(requests, home_before_each=True),
-            lambda world: world.referee.all_serves_done, MAX_SIM_S_PER_SERVE * len(requests), teacher_factory, observe,
-        )
-    return run.world.referee.outcomes
+        run = run_serves(config, scenarios, trials, park=False, progress=lambda done, total, outcomes: None,
+                         teacher_factory=teacher_factory, observe=observe)
+    return run.outcomes
 
 
 def main(argv: list[str] | None = None) -> int:
