@@ -150,6 +150,30 @@ class _World:
     errors: list[BaseException] = field(default_factory=list)
 
 
+class FlightDraw:
+    """Which launch an episode plays: a shot type by its weight, then one of its flights uniformly.
+    No weights: every flight equally likely (the dataset's own mix, half of it serves)."""
+
+    def __init__(self, flights: list[Flight], shot_weights: dict[str, float] | None = None) -> None:
+        self.flights = flights
+        weights = {s: w for s, w in (shot_weights or {}).items() if w > 0.0}
+        self._by_shot: dict[str, list[Flight]] = {}
+        for flight in flights:
+            self._by_shot.setdefault(flight.shot, []).append(flight)
+        missing = sorted(s for s in weights if s not in self._by_shot)
+        if missing:
+            raise ValueError(f"shot_weights: no flight of type {', '.join(missing)}")
+        self._shots = sorted(weights)
+        total = sum(weights.values())
+        self._probabilities = np.array([weights[s] / total for s in self._shots])
+
+    def __call__(self, rng: np.random.Generator) -> Flight:
+        if not self._shots:
+            return self.flights[int(rng.integers(len(self.flights)))]
+        of_shot = self._by_shot[self._shots[int(rng.choice(len(self._shots), p=self._probabilities))]]
+        return of_shot[int(rng.integers(len(of_shot)))]
+
+
 class HamletArmEnv(gym.Env):
     """Observation: the policy input (8, 8) float32; action: the 5 joint velocity commands (rad/s)."""
 
@@ -163,10 +187,12 @@ class HamletArmEnv(gym.Env):
         randomisation: dict[str, tuple[float, float]] | None = None,
         episodes_per_world: int = 20,
         chassis_profiles: list[str] | None = None,
+        shot_weights: dict[str, float] | None = None,
         seed: int = 0,
     ) -> None:
         if not flights:
             raise ValueError("HamletArmEnv needs at least one flight")
+        self._draw_flight = FlightDraw(flights, shot_weights)
         self.config = config.with_overrides(drivers={"backend": "sim"}, arm={"strategy": "model"})
         self.flights = flights
         self.weights = dict(reward_weights)
@@ -288,8 +314,7 @@ class HamletArmEnv(gym.Env):
         """Queue the next launch and run the daemon to its first observation (or its outcome)."""
         world = self._world
         assert world is not None
-        index = int(self._rng.integers(len(self.flights)))
-        self._flight = self.flights[index]
+        self._flight = self._draw_flight(self._rng)
         flight = self._flight
         request = ServeRequest(flight.name, world.episodes, tuple(flight.position), tuple(flight.velocity), flight.aero_length_m, True)
         world.backend.world.referee.queue_serves([request], home_before_each=True, lead_in_s=_LEAD_IN_S)

@@ -137,12 +137,19 @@ class Trainer:
         self.flights_path = tc.flights_path()
         self.train_flights = load_flights(self.flights_path, "train")
         self.test_flights = load_flights(self.flights_path, "test")
+        present = {f.shot for f in self.train_flights}
+        missing = sorted(s for s, w in tc.env.shot_weights.items() if w > 0.0 and s not in present)
+        if missing:
+            raise InputError(f"{tc.source or 'train config'}: env.shot_weights: no training flight of type "
+                             f"{', '.join(missing)} in {self.flights_path}")
         limits = ArmKinematics(config.resolve_path(config.arm.urdf)).limits.velocity
         net = tc.network
         self.agent_options = dict(history=config.policy.history, hidden=tuple(net.hidden), critic_hidden=tuple(net.critic_hidden),
                                   velocity_limit=limits.copy(), log_std_init=net.log_std_init)
         self.env_options = dict(reward_weights=dict(tc.reward), randomisation={k: tuple(v) for k, v in tc.env.randomisation.items()},
                                 episodes_per_world=tc.env.episodes_per_world, chassis_profiles=list(tc.env.chassis_profiles))
+        # The test split is evaluated on its own mix (uniform over its launches), comparable across runs.
+        self.train_env_options = dict(self.env_options, shot_weights=dict(tc.env.shot_weights))
         torch.manual_seed(self.seed)
         self.agent = Agent(**self.agent_options)
         self.il_opt = torch.optim.Adam(self.agent.parameters(), lr=tc.il.lr)
@@ -189,7 +196,7 @@ class Trainer:
         total = self.budget.il_steps + self.budget.rl_steps
         bar = tqdm(total=total, initial=min(self.state.env_steps, total), unit="step", desc="train", disable=not self.progress, file=sys.stderr, dynamic_ncols=True)
         tb = SummaryWriter(str(self.out / "tb"))
-        args = (self.config, self.train_flights, self.env_options, self.agent_options, self.tc.env.envs_per_worker, self.seed * 1000)
+        args = (self.config, self.train_flights, self.train_env_options, self.agent_options, self.tc.env.envs_per_worker, self.seed * 1000)
         pool = _Workers(self.workers_n, self.ray_address, args)
         started = time.monotonic() - self.state.wall_s
         try:

@@ -6,6 +6,7 @@ the file and the field. ``policies/train.toml`` is the shipped one.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -14,6 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from hamletd.config.sim_presets import KNOBS
 from hamletd.core.errors import InputError
 from hamletd.core.input_files import read_toml, require_file
+from policies.flight_data import SHOTS
 from policies.rewards import PENALTIES, SCALES, SUB_TERMS
 
 DEFAULT_PATH = Path(__file__).with_name("train.toml")
@@ -33,6 +35,7 @@ class EnvSection(_Section):
     episodes_per_world: int = Field(20, ge=1, description="a new randomised world after this many episodes")
     randomisation: dict[str, tuple[float, float]] = Field(default_factory=dict, description="[sim] knob -> (low, high) factor on the preset's value")
     chassis_profiles: list[str] = Field(default_factory=list, description="[chassis] profiles drawn per world (empty: the config's)")
+    shot_weights: dict[str, float] = Field(default_factory=dict, description="shot type -> weight of its episodes (empty: every flight equally likely)")
 
     @model_validator(mode="after")
     def _knobs(self) -> "EnvSection":
@@ -41,6 +44,13 @@ class EnvSection(_Section):
                 raise ValueError(f"randomisation.{name}: not a [sim] knob (knobs: {', '.join(sorted(KNOBS))})")
             if not 0.0 <= lo <= hi:
                 raise ValueError(f"randomisation.{name}: expected 0 <= low <= high (got [{lo}, {hi}])")
+        for shot, weight in self.shot_weights.items():
+            if shot not in SHOTS:
+                raise ValueError(f"shot_weights.{shot}: not a shot type (types: {', '.join(SHOTS)})")
+            if not (math.isfinite(weight) and weight >= 0.0):
+                raise ValueError(f"shot_weights.{shot}: expected a finite weight >= 0 (got {weight})")
+        if self.shot_weights and sum(self.shot_weights.values()) <= 0.0:
+            raise ValueError("shot_weights: at least one weight must be > 0")
         return self
 
 

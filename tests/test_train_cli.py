@@ -77,3 +77,6 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     bad.write_text(f'[data]\nflights = "{ROOT / "policies" / "data" / "flights.jsonl"}"\n[env]\nchassis_profiles = ["nope"]\n')
     done = _train("--train-config", str(bad), "--out", str(tmp_path / "o"), cwd=tmp_path)
     assert done.returncode == 2 and "nope" in done.stderr
+    bad.write_text("[env.shot_weights]\nvolley = 1.0\n")
+    done = _train("--train-config", str(bad), "--out", str(tmp_path / "o"), cwd=tmp_path)
+    assert done.returncode == 2 and "shot_weights.volley" in done.stderr and done.stderr.strip().count("\n") == 0

@@ -7,7 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from hamletd.config import load_config
-from policies.arm_env import HamletArmEnv
+from policies.arm_env import FlightDraw, HamletArmEnv
 from tests.train_fixtures import tiny_flights, weights
 
 
@@ -58,3 +58,23 @@ def test_an_output_out_of_the_envelope_ends_the_episode_with_the_penalty(env):
     # The next episode starts cleanly after pi_PM finished the refused flight.
     obs, info = env.reset()
     assert obs.shape == (8, 8)
+
+
+def test_episodes_are_drawn_by_shot_weight():
+    flights = list(tiny_flights())
+    shots = {f.shot for f in flights}
+    assert "serve" in shots and len(shots) > 1
+    other = sorted(shots - {"serve"})[0]
+    rng = np.random.default_rng(0)
+    only = FlightDraw(flights, {other: 1.0, "serve": 0.0})
+    assert {only(rng).shot for _ in range(200)} == {other}
+    even = FlightDraw(flights, {other: 1.0, "serve": 1.0})
+    share = np.mean([even(rng).shot == "serve" for _ in range(2000)])
+    assert 0.45 < share < 0.55
+    # No weights: the dataset's own mix, every flight as likely as any other.
+    plain = FlightDraw(flights)
+    drawn = [plain(rng).name for _ in range(4000)]
+    counts = np.array([drawn.count(f.name) for f in flights])
+    assert counts.min() > 0.5 * counts.mean()
+    with pytest.raises(ValueError, match="no flight of type"):
+        FlightDraw([f for f in flights if f.shot == "serve"], {other: 1.0})
