@@ -30,14 +30,14 @@ import numpy as np
 from hamletd.core.court import HALF_LENGTH, HALF_WIDTH_SINGLES
 from hamletd.core.errors import InputError
 from hamletd.core.input_files import finite_number, read_text
-from hamletd.perception.drag_law import sample_states
+from hamletd.perception.flight_events import landing
 from policies.serve_distribution import random_serves
 from sim_backend.opponent import SHOT_TYPES, Opponent
 
 SPLITS = ("train", "test")
 SHOTS = ("serve", *SHOT_TYPES)
 _LANDING_DT = 0.005
-_LANDING_STEPS = 3000  # 15 s: every flight here is down well before
+_LANDING_HORIZON_S = 15.0  # every flight here is down well before
 # Landing points of augmented flights stay this far inside the robot's half (x in the half's
 # depth range, |y| inside the singles sidelines): the robot's reachable court.
 _LAND_X = (-HALF_LENGTH + 0.4, -1.6)
@@ -72,15 +72,10 @@ class Flight:
 
 def landing_of(position, velocity, aero_length_m: float) -> tuple[float, float] | None:
     """Where the drag-law flight from this launch first reaches the floor (None: not in 15 s)."""
-    states = sample_states(np.array([*position, *velocity], dtype=float), aero_length_m, _LANDING_DT, _LANDING_STEPS, until_floor=True)
-    z = states[:, 2]
-    below = np.flatnonzero(z <= 0.0)
-    if below.size == 0 or below[0] == 0:
+    contact = landing(np.array([*position, *velocity], dtype=float), aero_length_m, _LANDING_DT, _LANDING_HORIZON_S)
+    if contact is None or contact.t <= 0.0:
         return None
-    i = int(below[0])
-    u = z[i - 1] / (z[i - 1] - z[i])
-    p = states[i - 1, :2] + u * (states[i, :2] - states[i - 1, :2])
-    return float(p[0]), float(p[1])
+    return float(contact.state[0]), float(contact.state[1])
 
 
 def make_flight(name: str, position, velocity, aero_length_m: float, source: str, raw: int, shot: str = "serve") -> Flight | None:
