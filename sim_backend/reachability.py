@@ -11,6 +11,8 @@ acceleration limits, inside the arm's reach band from the URDF.
 * The chassis: ``hamletd.core.reach`` (a point mass with the plant's |v| and |a| limits, exact
   from rest) from the state the trial starts in: every bench serve starts at home at rest, so the
   flag never depends on what the robot did.
+* The court: only the flight's points on the robot's half count (the chassis cannot pass the net,
+  and a shuttle the net catches never crosses it).
 * The racket: the reach band of the simulated robot's URDF (face centre height and horizontal
   distance from the chassis centre at every arm azimuth), grown by the racket head's half-length
   and the cork's radius, since any point of the strings may meet the cork. The arm's own travel
@@ -85,7 +87,9 @@ class ReachabilityOracle:
     def reachable_points(self, times: np.ndarray, states: np.ndarray, chassis_xy: np.ndarray, chassis_v: np.ndarray) -> np.ndarray:
         """Which samples of a flight (times from the launch) the racket could meet."""
         radius = self.band.max_radius(states[:, 2], _STRINGS_MARGIN_M)
-        late = (times > self.delay_s) & np.isfinite(radius)
+        # Only the robot's half (x < 0) counts: the chassis cannot pass the net, and a flight the
+        # net catches (it drops on the hitter's side) never comes to the robot at all.
+        late = (times > self.delay_s) & np.isfinite(radius) & (states[:, 0] < 0.0)
         ok = np.zeros(len(times), dtype=bool)
         if late.any():
             ok[late] = chassis_reaches(

@@ -66,12 +66,25 @@ def test_a_shuttle_landing_at_the_robots_feet_is_reachable(oracle):
 
 
 def test_a_shuttle_landing_6_m_away_0_3_s_after_launch_is_not(oracle):
-    flight = ShuttleFlight((HOME[0] + 6.0, HOME[1], 1.2, 0.0, 0.0, -3.0), L)
+    # 6 m from home, still on the robot's half (2.6 m toward the net, 5.4 m to the side)
+    flight = ShuttleFlight((HOME[0] + 2.6, HOME[1] + 5.4, 1.2, 0.0, 0.0, -3.0), L)
     times, states = true_flight(flight)
-    assert times[-1] < 0.3 and np.hypot(states[-1, 0] - HOME[0], states[-1, 1] - HOME[1]) == pytest.approx(6.0, abs=0.01)
+    assert times[-1] < 0.3 and np.hypot(states[-1, 0] - HOME[0], states[-1, 1] - HOME[1]) == pytest.approx(6.0, abs=0.02)
     assert not oracle.reachable(flight, HOME)
     # Given a chassis already there it is.
-    assert oracle.reachable(flight, (HOME[0] + 5.5, HOME[1]))
+    assert oracle.reachable(flight, (HOME[0] + 2.6, HOME[1] + 4.9))
+
+
+def test_a_shuttle_the_net_catches_is_not_reachable(oracle):
+    # Launched at the tape from 1 m before the net: caught, it drops on the hitter's side.
+    flight = ShuttleFlight((1.0, 0.0, 1.45, -8.0, 0.0, 1.0), L)
+    times, states = true_flight(flight)
+    assert (states[:, 0] > 0.0).all() and states[-1, 2] <= 0.0
+    # Even a chassis waiting right behind the net, whose racket reaches over the tape, cannot play it.
+    assert not oracle.reachable(flight, (-0.5, 0.0))
+    # The same shot a little higher clears the net and comes down in reach of that chassis.
+    over = ShuttleFlight((1.0, 0.0, 1.8, -8.0, 0.0, 1.0), L)
+    assert (true_flight(over)[1][:, 0] < 0.0).any() and oracle.reachable(over, (-0.5, 0.0))
 
 
 def test_the_ghost_stepped_along_the_flight_is_the_ghost_stepped_at_once():
