@@ -64,6 +64,9 @@ class RolloutWorker:
         self._steps = np.zeros(envs, dtype=int)
         self._terms = np.zeros((envs, len(SUB_TERMS)))
         self._noise_rng = np.random.default_rng(seed)
+        # The actor's samples from a generator of this worker's own: a Ray worker is a process of
+        # its own whose global torch RNG nobody seeds, and a run must repeat for its seed.
+        self._sample_gen = torch.Generator().manual_seed(seed)
         self._noise = self._noise_rng.standard_normal((envs, 5))
 
     def collect(self, state: dict[str, torch.Tensor], steps_per_env: int, teacher_share: float, deterministic: bool = False,
@@ -100,7 +103,7 @@ class RolloutWorker:
                     self._noise = correlated_noise(self._noise, noise_correlation, self._noise_rng)
                     sample = dist.mean + dist.stddev * torch.as_tensor(self._noise, dtype=torch.float32)
                 else:
-                    sample = dist.sample()
+                    sample = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=self._sample_gen)
                 log_prob = dist.log_prob(sample)
             drives = np.asarray(info["teacher_drives"], bool)
             label = np.asarray(info["teacher_action"], np.float32)

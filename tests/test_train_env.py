@@ -78,3 +78,27 @@ def test_episodes_are_drawn_by_shot_weight():
     assert counts.min() > 0.5 * counts.mean()
     with pytest.raises(ValueError, match="no flight of type"):
         FlightDraw([f for f in flights if f.shot == "serve"], {other: 1.0})
+
+
+def test_a_rollout_worker_samples_the_same_for_its_seed_whatever_the_global_rng():
+    """A Ray worker is a fresh process whose global torch RNG nobody seeds: its exploration must
+    come from its own seed, or no run repeats."""
+    import torch
+
+    from policies.agent import Agent
+    from policies.rollout import RolloutWorker
+
+    limits = np.full(5, 10.0)
+    agent_options = dict(history=8, hidden=(16, 16, 8), critic_hidden=(16,), velocity_limit=limits, log_std_init=-1.0)
+    state = Agent(**agent_options).state_dict()
+    env_options = dict(reward_weights=weights())
+    actions = []
+    for global_seed in (1, 2):
+        worker = RolloutWorker(load_config(None), list(tiny_flights()), env_options, agent_options, 1, seed=3)
+        torch.manual_seed(global_seed)
+        try:
+            actions.append(worker.collect(state, 40, teacher_share=0.0)["rollout"]["action"])
+        finally:
+            worker.close()
+    assert np.abs(actions[0]).max() > 0.0
+    np.testing.assert_array_equal(actions[0], actions[1])
