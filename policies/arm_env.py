@@ -194,7 +194,6 @@ class HamletArmEnv(gym.Env):
             raise ValueError("HamletArmEnv needs at least one flight")
         self._draw_flight = FlightDraw(flights, shot_weights)
         self.config = config.with_overrides(drivers={"backend": "sim"}, arm={"strategy": "model"})
-        self.flights = flights
         self.weights = dict(reward_weights)
         self.randomisation = dict(randomisation or {})
         self.episodes_per_world = episodes_per_world

@@ -32,6 +32,7 @@ from hamletd.config import HamletConfig
 from hamletd.control.kinematics import ArmKinematics
 from hamletd.core.errors import InputError
 from policies.agent import OBS, Agent, advantage_module, baseline_loss, j_sup, lambda_at, ppo_loss, rollout_tensordict
+from policies.arm_env import FlightDraw
 from policies.flight_data import Flight, load as load_flights
 from policies.rewards import SUB_TERMS
 from policies.rollout import RolloutWorker, remote_workers
@@ -137,11 +138,10 @@ class Trainer:
         self.flights_path = tc.flights_path()
         self.train_flights = load_flights(self.flights_path, "train")
         self.test_flights = load_flights(self.flights_path, "test")
-        present = {f.shot for f in self.train_flights}
-        missing = sorted(s for s, w in tc.env.shot_weights.items() if w > 0.0 and s not in present)
-        if missing:
-            raise InputError(f"{tc.source or 'train config'}: env.shot_weights: no training flight of type "
-                             f"{', '.join(missing)} in {self.flights_path}")
+        try:
+            FlightDraw(self.train_flights, tc.env.shot_weights)  # the workers' draw, refused here in one line
+        except ValueError as exc:
+            raise InputError(f"{tc.source or 'train config'}: env.{exc} in the training split of {self.flights_path}") from None
         limits = ArmKinematics(config.resolve_path(config.arm.urdf)).limits.velocity
         net = tc.network
         self.agent_options = dict(history=config.policy.history, hidden=tuple(net.hidden), critic_hidden=tuple(net.critic_hidden),

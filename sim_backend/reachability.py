@@ -89,11 +89,11 @@ class ReachabilityOracle:
         radius = self.band.max_radius(states[:, 2], _STRINGS_MARGIN_M)
         # Only the robot's half (x < 0) counts: the chassis cannot pass the net, and a flight the
         # net catches (it drops on the hitter's side) never comes to the robot at all.
-        late = (times > self.delay_s) & np.isfinite(radius) & (states[:, 0] < 0.0)
+        candidates = (times > self.delay_s) & np.isfinite(radius) & (states[:, 0] < 0.0)
         ok = np.zeros(len(times), dtype=bool)
-        if late.any():
-            ok[late] = chassis_reaches(
-                chassis_xy, chassis_v, states[late, :2], times[late], radius[late], self.max_speed, self.max_accel
+        if candidates.any():
+            ok[candidates] = chassis_reaches(
+                chassis_xy, chassis_v, states[candidates, :2], times[candidates], radius[candidates], self.max_speed, self.max_accel
             )
         return ok
 
