@@ -193,7 +193,8 @@ class HamletArmEnv(gym.Env):
         if not flights:
             raise ValueError("HamletArmEnv needs at least one flight")
         self._draw_flight = FlightDraw(flights, shot_weights)
-        self.config = config.with_overrides(drivers={"backend": "sim"}, arm={"strategy": "model"})
+        # The policy learns every hit, off the paper's rule too (the daemon's scope is a deployment choice).
+        self.config = config.with_overrides(drivers={"backend": "sim"}, arm={"strategy": "model"}, policy={"scope": "every_hit"})
         self.weights = dict(reward_weights)
         self.randomisation = dict(randomisation or {})
         self.episodes_per_world = episodes_per_world

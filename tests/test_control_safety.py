@@ -116,14 +116,14 @@ def test_non_finite_output_is_refused(layer):
     assert str(r.violation) == "non-finite output" and np.all(np.isfinite(r.qd))
 
 
-def _run_learned(tmp_path, value, ticks=120):
+def _run_learned(tmp_path, value, ticks=120, hit_height=CONFIG.planner.H_b, scope="paper_rule"):
     model = constant_policy(tmp_path / "policy.onnx", value)
-    config = CONFIG.with_overrides(arm={"strategy": "learned"}, policy={"model": str(model), "warmup_runs": 1})
+    config = CONFIG.with_overrides(arm={"strategy": "learned"}, policy={"model": str(model), "warmup_runs": 1, "scope": scope})
     board = Blackboard(mode="run")
     board.chassis = ChassisState(0, -3.6, 0.0, 0.0, 0.0, 0.0, 0.0)
     arm = RecordingArm()
     stage = ControlStage(config, board, NullTelemetry(), arm)
-    preds = list(drifting_predictions(CONFIG.planner.H_b))
+    preds = list(drifting_predictions(hit_height))
     messages = []
     for k in range(ticks):
         t_ns = 60_000_000 + k * 5_000_000
@@ -153,3 +153,18 @@ def test_a_sane_learned_output_drives_the_arm(tmp_path):
     _, messages = _run_learned(tmp_path, 0.0)
     sources = {m.source for m in messages}
     assert "learned" in sources and "fallback" not in sources
+
+
+def test_a_hit_off_the_paper_rule_is_pi_pms_from_the_plan_that_puts_it_there(tmp_path):
+    # F^_o's hit 0.4 m under H_b (as the frozen target's refinement toward a chassis left short
+    # makes it): the stroke the policy never learned, so pi_PM swings, for the rest of the flight.
+    stage, messages = _run_learned(tmp_path, 0.0, hit_height=CONFIG.planner.H_b - 0.4)
+    sources = [m.source for m in messages]
+    assert "learned" not in sources and sources.count("model") == len(sources)
+    assert stage.off_rule_handovers == 1 and stage.fallbacks == 1
+
+
+def test_every_hit_scope_leaves_the_same_flight_to_the_policy(tmp_path):
+    stage, messages = _run_learned(tmp_path, 0.0, hit_height=CONFIG.planner.H_b - 0.4, scope="every_hit")
+    assert "learned" in {m.source for m in messages}
+    assert stage.off_rule_handovers == 0 and stage.fallbacks == 0

@@ -30,3 +30,14 @@ def test_an_unknown_scenario_is_one_line_and_exit_2(tmp_path, capsys):
     assert main(["no-such-serve", "--out", str(tmp_path / "t.csv")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no scenario named 'no-such-serve'" in err[0]
+
+
+def test_a_learned_trace_names_who_drove_the_arm(tmp_path, capsys):
+    out = tmp_path / "trace.csv"
+    assert main(["back_centre-clear-centre", "--scenarios", "sim_backend/scenarios/serving_machine.json",
+                 "--preset", "ideal", "--strategy", "learned", "--out", str(out)]) == 0
+    with open(out, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    sources = {r["arm_source"] for r in rows}
+    assert "learned" in sources and sources <= {"learned", "model", "fallback"}
+    assert all(math.isfinite(float(r["qd_0"])) for r in rows if r["arm_source"])

@@ -138,7 +138,8 @@ def run(args: argparse.Namespace) -> int:
         alone = percentiles_us(inference_alone(config))
         print(f"policy inference in the daemon: {len(result.policy_latencies_ns)} runs, p50 {in_daemon[0]:.1f} us, "
               f"p99 {in_daemon[1]:.1f} us; alone: p50 {alone[0]:.1f} us, p99 {alone[1]:.1f} us; "
-              f"{result.fallbacks} of {result.swings} swings handed to pi_PM")
+              f"{result.fallbacks} of {result.swings} swings handed to pi_PM ({result.off_rule_handovers} of them "
+              f"because the hit left the paper's rule, [policy] scope = {config.policy.scope!r})")
     doc = {
         "strategy": args.strategy,
         "trials": args.trials,
@@ -155,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.strategy == "learned":
         doc["fallback_rate"] = result.fallback_rate
+        doc["off_rule_handover_rate"] = result.off_rule_handovers / result.swings if result.swings else 0.0
     if args.json:
         Path(args.json).write_text(json.dumps(doc, indent=2))
     plot = plot_path(args, "bench_serve.png")

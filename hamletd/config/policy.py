@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from hamletd.config.base import Section
@@ -12,3 +14,8 @@ class PolicyConfig(Section):
     history: int = Field(8, ge=1, le=64, description="N past observations in the policy input")
     intra_op_threads: int = Field(1, ge=1, le=8)
     warmup_runs: int = Field(50, ge=0)
+    scope: Literal["paper_rule", "every_hit"] = Field(
+        "paper_rule",
+        description="flights the policy swings at: paper_rule, those hit where the descending flight crosses H_b (the paper's "
+        "stroke, the one the shipped policy returns; README 'Training'), handing reach-band and lower hits to pi_PM; every_hit, all",
+    )

@@ -8,7 +8,10 @@ prediction and the re-plan interval has passed, not on every tick; the tick itse
 trajectories, the planner state and the safety layer.
 
 Strategies: "model" runs pi_PM; "learned" runs the ONNX policy through the safety layer with pi_PM
-planning alongside, ready to take a swing over the moment an output leaves the envelope. With a
+planning alongside, ready to take a swing over the moment an output leaves the envelope, or (``[policy]
+scope = "paper_rule"``) the moment the flight's hit leaves the paper's rule: the policy only ever
+learned the H_b stroke (README "Training": it returns none of the reach-band and lower hits, pi_PM
+about 0.6 of them), so those go to pi_PM from the first plan that puts the hit there. With a
 ``teacher`` (simulation) pi_PM becomes pi^_PM: it plans the arm on the true flight.
 
 ``ChassisControlStage`` (chassis loop): the low-level position controller toward p^_tar during a
@@ -55,6 +58,9 @@ log = logging.getLogger(__name__)
 _ZERO = np.zeros(NUM_JOINTS)
 _EARLY_T_AVAIL_S = 0.5  # before this much time is left, re-plan at a third of the rate
 _SHOT_REUSE_M = 0.05  # a hit point this close to the last one keeps its return shot
+# A hit kept on the paper's rule stays at H_b exactly; a lower point is the frozen target's
+# refinement toward a racket the chassis left short, which the policy has never returned.
+_RULE_HEIGHT_TOL_M = 0.05
 
 
 def _same_shot_inputs(a: HitTarget, b: HitTarget) -> bool:
@@ -156,9 +162,11 @@ class ControlStage(Stage):
         self._pending: _PlanInProgress | None = None
         self._flight_id: int | None = None
         self._fallback_flight: int | None = None
+        self._off_rule_flight: int | None = None  # handed to pi_PM because its hit left the paper's rule
         self._driver = "model"  # who produced the last command: "model" or "learned"
         self._was_running = False
-        self.fallbacks = 0
+        self.fallbacks = 0  # flights handed to pi_PM, for either reason
+        self.off_rule_handovers = 0  # of which because the hit left the paper's rule
         self.swings = 0  # swings started: flights the arm was first aimed into
 
     # ------------------------------------------------------------------ the tick
@@ -327,6 +335,7 @@ class ControlStage(Stage):
             and plan is not None
             and self._fallback_flight != plan.flight_id
             and (self.teacher is None or not self.teacher.drives(plan.flight_id))
+            and not self._hand_over_off_rule(plan.flight_id)
         )
         if not learned:
             if self._driver == "learned":
@@ -350,6 +359,24 @@ class ControlStage(Stage):
         result = self.safety.filter(q, self.model.command(t_ns, model_q))
         self._driver = "model"
         return result.qd, "fallback", str(trial.violation)
+
+    def _hand_over_off_rule(self, flight_id: int) -> bool:
+        """Whether the flight is pi_PM's because its hit left the paper's rule (``[policy] scope``);
+        once handed over it stays pi_PM's, as after an envelope fallback."""
+        if self._off_rule_flight == flight_id:
+            return True
+        state = self.planner.state
+        if self.config.policy.scope == "every_hit" or state is None or state.flight_id != flight_id:
+            return False
+        hit = state.hit
+        if not hit.in_band and abs(float(hit.p[2]) - self.config.planner.H_b) <= _RULE_HEIGHT_TOL_M:
+            return False
+        self._off_rule_flight = flight_id
+        self.fallbacks += 1
+        self.off_rule_handovers += 1
+        log.info("flight %d: hit %s at %.2f m, off the paper's rule: pi_PM swings", flight_id,
+                 "in the reach band" if hit.in_band else "refined", float(hit.p[2]))
+        return True
 
     def _observe(self, plan, q: np.ndarray) -> np.ndarray | None:
         """Push this tick's policy input row (during a flight with a ball estimate) and return the input."""

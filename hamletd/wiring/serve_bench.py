@@ -40,6 +40,7 @@ class ServeRun:
     sim_seconds: float
     wall_seconds: float
     fallbacks: int  # learned swings handed to pi_PM
+    off_rule_handovers: int  # of which because the hit left the paper's rule ([policy] scope)
     swings: int  # swings started (flights the arm was planned into)
     policy_latencies_ns: list[int]
 
@@ -135,7 +136,8 @@ def run_serves(
     run = run_on_simulator(config, prepare, on_tick, MAX_SIM_S_PER_SERVE * len(requests), teacher_factory, observe)
     control = run.control
     latencies = list(control.policy.latencies_ns) if control.policy is not None else []
-    return ServeRun(run.world.referee.outcomes, run.world.sim_seconds, run.wall_seconds, control.fallbacks, control.swings, latencies)
+    return ServeRun(run.world.referee.outcomes, run.world.sim_seconds, run.wall_seconds, control.fallbacks,
+                    control.off_rule_handovers, control.swings, latencies)
 
 
 def percentiles_us(latencies_ns: list[int]) -> tuple[float, float]:

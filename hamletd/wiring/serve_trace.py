@@ -1,12 +1,13 @@
 """Why a serve went the way it did: `python -m hamletd.wiring.serve_trace NAME [--scenarios FILE]
-[--trials N] [--strategy model|teacher] [--preset ideal|hall] [--config PATH] [--out FILE.csv]`.
+[--trials N] [--strategy model|teacher|learned] [--preset ideal|hall] [--config PATH] [--out FILE.csv]`.
 
 Serves the scenario NAME of the file (default: the shipped all_shots.json) ``--trials`` times, as
 ``bench serve`` does (each trial from home, the same draws per scenario and trial), and writes one
 CSV row per control tick while a shuttle is in the air: the simulator's truth (shuttle, chassis,
 racket face), what the daemon believed and planned (its F^_o hit point, the chassis plan, the hit
-target and its rule, the arm's swing goal and how far its IK left the face from it) and the
-chassis plant's measured acceleration. The outcomes are printed. A trial traced alone starts with
+target and its rule, the arm's swing goal and how far its IK left the face from it), the
+chassis plant's measured acceleration and the arm command with who made it (``learned`` runs the
+config's ONNX policy with pi_PM as its fallback, as the daemon deploys it). The outcomes are printed. A trial traced alone starts with
 a fresh robot (the chassis controller's plant estimate included), so a serve that fails only
 inside a longer run is traced by tracing that run's scenarios (NAME ``all``).
 """
@@ -35,6 +36,7 @@ COLUMNS = (
     "p_hat_tar_x", "p_hat_tar_y", "p_base_x", "p_base_y", "t_avail_s", "frozen",
     "hit_x", "hit_y", "hit_z", "hit_in_band", "hit_side_rad",
     "goal_t_h_s", "goal_ik_error_m", "plant_accel_mps2",
+    "arm_source", "qd_0", "qd_1", "qd_2", "qd_3", "qd_4",
 )
 
 
@@ -50,6 +52,7 @@ def _row(t_ns: int, world: SimWorld, control: ControlStage) -> list | None:
     prediction = board.prediction
     hit_p = prediction.hit if prediction is not None else None
     plan, state, goal = board.plan, control.planner.state, control.model.goal
+    command = board.arm_command
     return [
         t_ns / NS_PER_S, *shuttle, chassis.x, chassis.y, chassis.vx, chassis.vy, *face, math.dist(shuttle, face),
         *((hit_p.t_ns / NS_PER_S, *map(float, hit_p.p)) if hit_p is not None else (nan,) * 4),
@@ -58,12 +61,14 @@ def _row(t_ns: int, world: SimWorld, control: ControlStage) -> list | None:
         *((*map(float, state.hit.p), int(state.hit.in_band), state.hit.side) if state is not None else (nan,) * 5),
         *((goal.t_h_ns / NS_PER_S, goal.position_error_m) if goal is not None else (nan, nan)),
         board.chassis_plant_accel_mps2 if board.chassis_plant_accel_mps2 is not None else nan,
+        *((command.source, *map(float, command.qd)) if command is not None else ("", *(nan,) * 5)),
     ]
 
 
 def trace(config: HamletConfig, scenarios: list, trials: int, strategy: str, out: Path) -> list:
-    """Serve as bench serve does (on the simulator, pi_PM's arm) and trace; the outcomes."""
-    config = config.with_overrides(drivers={"backend": "sim"}, arm={"strategy": "model"})
+    """Serve as bench serve does (on the simulator; pi_PM's arm unless ``learned``) and trace; the outcomes."""
+    arm = "learned" if strategy == "learned" else "model"
+    config = config.with_overrides(drivers={"backend": "sim"}, arm={"strategy": arm})
     teacher_factory = None
     if strategy == "teacher":
         config, teacher_factory = upper_bound_teacher(config)
@@ -86,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("name", help="the scenario's name in the file, or all")
     parser.add_argument("--scenarios", default=DEFAULT_SCENARIOS, metavar="FILE")
     parser.add_argument("--trials", type=int, default=1, metavar="N")
-    parser.add_argument("--strategy", choices=("model", "teacher"), default="model")
+    parser.add_argument("--strategy", choices=("model", "teacher", "learned"), default="model")
     parser.add_argument("--preset", choices=("ideal", "hall"))
     parser.add_argument("--config", metavar="PATH")
     parser.add_argument("--out", default="serve_trace.csv", metavar="FILE.csv")
