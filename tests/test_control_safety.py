@@ -116,7 +116,7 @@ def test_non_finite_output_is_refused(layer):
     assert str(r.violation) == "non-finite output" and np.all(np.isfinite(r.qd))
 
 
-def _run_learned(tmp_path, value, ticks=120, hit_height=CONFIG.planner.H_b, scope="paper_rule"):
+def _run_learned(tmp_path, value, ticks=120, hit_height=CONFIG.planner.H_b, scope="paper_rule", frozen=None):
     model = constant_policy(tmp_path / "policy.onnx", value)
     config = CONFIG.with_overrides(arm={"strategy": "learned"}, policy={"model": str(model), "warmup_runs": 1, "scope": scope})
     board = Blackboard(mode="run")
@@ -135,6 +135,8 @@ def _run_learned(tmp_path, value, ticks=120, hit_height=CONFIG.planner.H_b, scop
         board.arm = arm_at(t_ns, READY)
         stage.step(t_ns)
         messages.append(board.arm_command)
+        if frozen is not None:
+            frozen.append(board.plan is not None and board.plan.frozen)
     return stage, messages
 
 
@@ -155,12 +157,16 @@ def test_a_sane_learned_output_drives_the_arm(tmp_path):
     assert "learned" in sources and "fallback" not in sources
 
 
-def test_a_hit_off_the_paper_rule_is_pi_pms_from_the_plan_that_puts_it_there(tmp_path):
+def test_a_hit_off_the_paper_rule_is_pi_pms_once_the_plan_is_frozen(tmp_path):
     # F^_o's hit 0.4 m under H_b (as the frozen target's refinement toward a chassis left short
-    # makes it): the stroke the policy never learned, so pi_PM swings, for the rest of the flight.
-    stage, messages = _run_learned(tmp_path, 0.0, hit_height=CONFIG.planner.H_b - 0.4)
+    # makes it): the stroke the policy never learned. It keeps the arm while early fits can still
+    # move the hit, and pi_PM swings from the freeze on, for the rest of the flight.
+    frozen = []
+    stage, messages = _run_learned(tmp_path, 0.0, ticks=300, hit_height=CONFIG.planner.H_b - 0.4, frozen=frozen)
     sources = [m.source for m in messages]
-    assert "learned" not in sources and sources.count("model") == len(sources)
+    assert "learned" in sources and any(frozen)
+    first_frozen = frozen.index(True)
+    assert "learned" not in sources[first_frozen:] and "learned" in sources[:first_frozen]
     assert stage.off_rule_handovers == 1 and stage.fallbacks == 1
 
 

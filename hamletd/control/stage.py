@@ -9,9 +9,9 @@ trajectories, the planner state and the safety layer.
 
 Strategies: "model" runs pi_PM; "learned" runs the ONNX policy through the safety layer with pi_PM
 planning alongside, ready to take a swing over the moment an output leaves the envelope, or (``[policy]
-scope = "paper_rule"``) the moment the flight's hit leaves the paper's rule: the policy only ever
+scope = "paper_rule"``) once the frozen plan's hit is off the paper's rule: the policy only ever
 learned the H_b stroke (README "Training": it returns none of the reach-band and lower hits, pi_PM
-about 0.6 of them), so those go to pi_PM from the first plan that puts the hit there. With a
+about 0.6 of them), so those go to pi_PM for the rest of the flight. With a
 ``teacher`` (simulation) pi_PM becomes pi^_PM: it plans the arm on the true flight.
 
 ``ChassisControlStage`` (chassis loop): the low-level position controller toward p^_tar during a
@@ -370,6 +370,13 @@ class ControlStage(Stage):
             return False
         hit = state.hit
         if not hit.in_band and abs(float(hit.p[2]) - self.config.planner.H_b) <= _RULE_HEIGHT_TOL_M:
+            return False
+        # A band hit of a flight F^_o has never coming down through H_b (a drive, a net shot) is
+        # handed over at once: pi_PM's swing needs the time. Otherwise only once p_tar is frozen
+        # (t_avail <= T_b): early fits put deep serves on the band and take them off it again.
+        prediction = self.board.prediction
+        never_at_h_b = hit.in_band and prediction is not None and prediction.flight_id == flight_id and prediction.hit is None
+        if not (state.frozen or never_at_h_b):
             return False
         self._off_rule_flight = flight_id
         self.fallbacks += 1
