@@ -188,13 +188,15 @@ class HamletArmEnv(gym.Env):
         episodes_per_world: int = 20,
         chassis_profiles: list[str] | None = None,
         shot_weights: dict[str, float] | None = None,
+        scope: str = "every_hit",
         seed: int = 0,
     ) -> None:
         if not flights:
             raise ValueError("HamletArmEnv needs at least one flight")
         self._draw_flight = FlightDraw(flights, shot_weights)
-        # The policy learns every hit, off the paper's rule too (the daemon's scope is a deployment choice).
-        self.config = config.with_overrides(drivers={"backend": "sim"}, arm={"strategy": "model"}, policy={"scope": "every_hit"})
+        # ``scope`` is the daemon's [policy] scope in the episodes: "every_hit" trains the policy on every
+        # hit; "paper_rule" ends an episode where the daemon would hand the flight to pi_PM.
+        self.config = config.with_overrides(drivers={"backend": "sim"}, arm={"strategy": "model"}, policy={"scope": scope})
         self.weights = dict(reward_weights)
         self.randomisation = dict(randomisation or {})
         self.episodes_per_world = episodes_per_world
@@ -210,6 +212,7 @@ class HamletArmEnv(gym.Env):
         self._state: StepState | None = None
         self._flight: Flight | None = None
         self._fallbacks_at_start = 0
+        self._handovers_at_start = 0
         self._teacher_drives = False
         self.skipped_launches = 0  # launches resolved before the daemon ever observed the shuttle
 
@@ -308,6 +311,7 @@ class HamletArmEnv(gym.Env):
         self._last = handoff
         self._state = StepState.start(self._world.backend.world, self._world.daemon.board)
         self._fallbacks_at_start = self._world.control.fallbacks
+        self._handovers_at_start = self._world.control.off_rule_handovers
         return handoff.observation, self._info(handoff, RewardTerms())
 
     def _launch(self) -> _Handoff:
@@ -341,8 +345,12 @@ class HamletArmEnv(gym.Env):
         handoff = self._receive()
         sim = world.backend.world
         terms = reward_terms_step(state, sim, world.daemon.board, world.control.safety, executed, self.weights)
-        terminated = refused = False
-        if world.control.fallbacks > self._fallbacks_at_start:
+        terminated = refused = handed_over = False
+        if world.control.off_rule_handovers > self._handovers_at_start:
+            # The hit left the paper's rule and the daemon gave the flight to pi_PM: not the policy's.
+            terminated = handed_over = True
+            observation = self._last.observation
+        elif world.control.fallbacks > self._fallbacks_at_start:
             # The safety layer refused the output: pi_PM took this flight over; the episode is over.
             terms = terms + reward_terms_outcome(None, self.weights, refused=True)
             terminated = refused = True
@@ -356,8 +364,9 @@ class HamletArmEnv(gym.Env):
         if terminated:
             self._state = None if handoff.kind == "outcome" else state
             info = self._info(handoff, terms)
-            outcome = handoff.outcome if handoff.kind == "outcome" and not refused else None
-            info.update(hit=bool(outcome is not None and outcome.hit), success=bool(outcome is not None and outcome.success), refused=refused)
+            outcome = handoff.outcome if handoff.kind == "outcome" and not (refused or handed_over) else None
+            info.update(hit=bool(outcome is not None and outcome.hit), success=bool(outcome is not None and outcome.success), refused=refused,
+                        handed_over=handed_over)
         else:
             self._last = handoff
             info = self._info(handoff, terms)

@@ -147,7 +147,8 @@ class Trainer:
         self.agent_options = dict(history=config.policy.history, hidden=tuple(net.hidden), critic_hidden=tuple(net.critic_hidden),
                                   velocity_limit=limits.copy(), log_std_init=net.log_std_init)
         self.env_options = dict(reward_weights=dict(tc.reward), randomisation={k: tuple(v) for k, v in tc.env.randomisation.items()},
-                                episodes_per_world=tc.env.episodes_per_world, chassis_profiles=list(tc.env.chassis_profiles))
+                                episodes_per_world=tc.env.episodes_per_world, chassis_profiles=list(tc.env.chassis_profiles),
+                                scope=tc.env.scope)
         # The test split is evaluated on its own mix (uniform over its launches), comparable across runs.
         self.train_env_options = dict(self.env_options, shot_weights=dict(tc.env.shot_weights))
         torch.manual_seed(self.seed)

@@ -36,6 +36,11 @@ class EnvSection(_Section):
     randomisation: dict[str, tuple[float, float]] = Field(default_factory=dict, description="[sim] knob -> (low, high) factor on the preset's value")
     chassis_profiles: list[str] = Field(default_factory=list, description="[chassis] profiles drawn per world (empty: the config's)")
     shot_weights: dict[str, float] = Field(default_factory=dict, description="shot type -> weight of its episodes (empty: every flight equally likely)")
+    scope: Literal["every_hit", "paper_rule"] = Field(
+        "every_hit",
+        description="the daemon's [policy] scope in the episodes: every_hit, the policy swings at every hit (runs up to "
+        "2026-12-17-l); paper_rule, an episode ends without an outcome where the daemon hands the flight to pi_PM",
+    )
 
     @model_validator(mode="after")
     def _knobs(self) -> "EnvSection":

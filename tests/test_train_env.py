@@ -102,3 +102,24 @@ def test_a_rollout_worker_samples_the_same_for_its_seed_whatever_the_global_rng(
             worker.close()
     assert np.abs(actions[0]).max() > 0.0
     np.testing.assert_array_equal(actions[0], actions[1])
+
+
+def _drive_flight():
+    from policies.flight_data import Flight
+
+    # all_shots.json's drive-centre-01: flat at chest height, never down through H_b, a band hit.
+    return Flight("drive-centre-01", (2.81, 0.13, 1.47), (-28.4, 0.81, 2.24), 0.22, (-3.0, 0.2), "test", 0, shot="drive")
+
+
+@pytest.mark.parametrize("scope", ["every_hit", "paper_rule"])
+def test_the_daemons_policy_scope_decides_where_a_band_hit_episode_ends(scope):
+    env = HamletArmEnv(load_config(None), [_drive_flight()], weights(), scope=scope, seed=3)
+    try:
+        _, _, info = _teacher_episode(env, 7)
+    finally:
+        env.close()
+    assert not info["refused"] and info["terms"]["refused"] == 0.0
+    # paper_rule: the daemon hands the drive to pi_PM, so the episode ends with no outcome of the policy's.
+    assert info["handed_over"] == (scope == "paper_rule")
+    if scope == "paper_rule":
+        assert not info["hit"] and info["terms"]["hit"] == 0.0

@@ -327,15 +327,20 @@ class ControlStage(Stage):
         plan = self.board.plan
         observation = self._observe(plan, q)
         model_qd = self.model.command(t_ns, model_q)
-        if observation is not None and self.teacher is not None and plan is not None:
+        # Judged whoever drives, so that pi^_PM's DAgger labels stop where the policy's flight would.
+        off_rule = (
+            self.policy is not None and plan is not None and self._fallback_flight != plan.flight_id
+            and self._hand_over_off_rule(t_ns, plan.flight_id)
+        )
+        if observation is not None and self.teacher is not None and plan is not None and not off_rule:
             self.teacher.observe(t_ns, plan.flight_id, observation, model_qd)
         learned = (
             self.policy is not None
             and observation is not None
             and plan is not None
             and self._fallback_flight != plan.flight_id
+            and not off_rule
             and (self.teacher is None or not self.teacher.drives(plan.flight_id))
-            and not self._hand_over_off_rule(plan.flight_id)
         )
         if not learned:
             if self._driver == "learned":
@@ -360,7 +365,7 @@ class ControlStage(Stage):
         self._driver = "model"
         return result.qd, "fallback", str(trial.violation)
 
-    def _hand_over_off_rule(self, flight_id: int) -> bool:
+    def _hand_over_off_rule(self, t_ns: int, flight_id: int) -> bool:
         """Whether the flight is pi_PM's because its hit left the paper's rule (``[policy] scope``);
         once handed over it stays pi_PM's, as after an envelope fallback."""
         if self._off_rule_flight == flight_id:
@@ -371,12 +376,15 @@ class ControlStage(Stage):
         hit = state.hit
         if not hit.in_band and abs(float(hit.p[2]) - self.config.planner.H_b) <= _RULE_HEIGHT_TOL_M:
             return False
-        # A band hit of a flight F^_o has never coming down through H_b (a drive, a net shot) is
-        # handed over at once: pi_PM's swing needs the time. Otherwise only once p_tar is frozen
-        # (t_avail <= T_b): early fits put deep serves on the band and take them off it again.
+        # Decided once p_tar is frozen (t_avail <= T_b), as early fits put deep serves on the band and
+        # take them off it again; but a band hit of a flight whose F^_o never comes down through H_b
+        # (a drive, a net shot) goes as soon as the hit is under _EARLY_T_AVAIL_S away, where serves'
+        # fits have settled: pi_PM's swing needs the time.
+        # A frozen H_b hit refined in the last swing time stays the policy's: its swing is under way.
+        left_s = (hit.t_h_ns - t_ns) / NS_PER_S
         prediction = self.board.prediction
         never_at_h_b = hit.in_band and prediction is not None and prediction.flight_id == flight_id and prediction.hit is None
-        if not (state.frozen or never_at_h_b):
+        if not ((never_at_h_b and left_s <= _EARLY_T_AVAIL_S) or (state.frozen and left_s >= self.config.arm.swing_time_s)):
             return False
         self._off_rule_flight = flight_id
         self.fallbacks += 1
