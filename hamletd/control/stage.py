@@ -8,10 +8,11 @@ prediction and the re-plan interval has passed, not on every tick; the tick itse
 trajectories, the planner state and the safety layer.
 
 Strategies: "model" runs pi_PM; "learned" runs the ONNX policy through the safety layer with pi_PM
-planning alongside, ready to take a swing over the moment an output leaves the envelope, or (``[policy]
-scope = "paper_rule"``) once the frozen plan's hit is off the paper's rule: the policy only ever
-learned the H_b stroke (README "Training": it returns none of the reach-band and lower hits, pi_PM
-about 0.6 of them), so those go to pi_PM for the rest of the flight. With a
+planning alongside, ready to take a swing over the moment an output leaves the envelope, or
+(``[policy] scope = "paper_rule"``) once the flight's settled hit is off the paper's rule
+(``_hand_over_off_rule``): the policy only ever learned the H_b stroke (README "Training": it
+returns none of the reach-band and lower hits, pi_PM about 0.6 of them), so those go to pi_PM for
+the rest of the flight. With a
 ``teacher`` (simulation) pi_PM becomes pi^_PM: it plans the arm on the true flight.
 
 ``ChassisControlStage`` (chassis loop): the low-level position controller toward p^_tar during a
