@@ -131,6 +131,7 @@ class RolloutWorker:
                         "hit": bool(final["hit"]),
                         "success": bool(final["success"]),
                         "refused": bool(final.get("refused", False)),
+                        "handed_over": bool(final.get("handed_over", False)),
                         "teacher_drove": bool(drives[j]),
                         "launch": str(final.get("launch", "")),
                         "terms": dict(zip(SUB_TERMS, self._terms[j].tolist())),

@@ -114,13 +114,14 @@ def _episode_metrics(episodes: list[dict]) -> dict[str, float]:
     if n == 0:
         # No episode ended in this iteration (a smoke run's short rollouts): zeros, which
         # "episodes": 0 qualifies; NaN would make metrics.jsonl invalid JSON for strict readers.
-        return {"episodes": 0, "mean_return": 0.0, "hit_rate": 0.0, "success_rate": 0.0, "refused_rate": 0.0}
+        return {"episodes": 0, "mean_return": 0.0, "hit_rate": 0.0, "success_rate": 0.0, "refused_rate": 0.0, "handed_over_rate": 0.0}
     out = {
         "episodes": n,
         "mean_return": float(np.mean([e["return"] for e in own])),
         "hit_rate": sum(e["hit"] for e in own) / n,
         "success_rate": sum(e["success"] for e in own) / n,
         "refused_rate": sum(e["refused"] for e in own) / n,
+        "handed_over_rate": sum(e["handed_over"] for e in own) / n,  # [env] scope = "paper_rule": flights pi_PM took
         "mean_episode_steps": float(np.mean([e["steps"] for e in own])),
     }
     for name in SUB_TERMS:
@@ -372,7 +373,7 @@ class Trainer:
         finally:
             worker.close()
         metrics = _episode_metrics(episodes[:n])
-        return {k: metrics[k] for k in ("episodes", "mean_return", "hit_rate", "success_rate", "refused_rate")}
+        return {k: metrics[k] for k in ("episodes", "mean_return", "hit_rate", "success_rate", "refused_rate", "handed_over_rate")}
 
     def export(self) -> Path:
         """policy.onnx: the actor's mean, checked against torch and loaded by the daemon's runtime."""

@@ -156,7 +156,6 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.strategy == "learned":
         doc["fallback_rate"] = result.fallback_rate
-        doc["off_rule_handover_rate"] = result.off_rule_handovers / result.swings if result.swings else 0.0
     if args.json:
         Path(args.json).write_text(json.dumps(doc, indent=2))
     plot = plot_path(args, "bench_serve.png")

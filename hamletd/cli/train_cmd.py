@@ -43,5 +43,6 @@ def run(args: argparse.Namespace) -> int:
           f"hit {final.get('hit_rate', float('nan')):.3f}, success {final.get('success_rate', float('nan')):.3f}")
     evaluation = manifest["test_evaluation"]
     if evaluation:
-        print(f"test split, {evaluation['episodes']} episodes: hit {evaluation['hit_rate']:.3f}, success {evaluation['success_rate']:.3f}")
+        print(f"test split, {evaluation['episodes']} episodes: hit {evaluation['hit_rate']:.3f}, success {evaluation['success_rate']:.3f}, "
+              f"handed to pi_PM {evaluation['handed_over_rate']:.3f}")
     return 0
