@@ -328,18 +328,14 @@ class ControlStage(Stage):
         plan = self.board.plan
         observation = self._observe(plan, q)
         model_qd = self.model.command(t_ns, model_q)
+        eligible = self.policy is not None and plan is not None and self._fallback_flight != plan.flight_id
         # Judged whoever drives, so that pi^_PM's DAgger labels stop where the policy's flight would.
-        off_rule = (
-            self.policy is not None and plan is not None and self._fallback_flight != plan.flight_id
-            and self._hand_over_off_rule(t_ns, plan.flight_id)
-        )
+        off_rule = eligible and self._hand_over_off_rule(t_ns, plan.flight_id)
         if observation is not None and self.teacher is not None and plan is not None and not off_rule:
             self.teacher.observe(t_ns, plan.flight_id, observation, model_qd)
         learned = (
-            self.policy is not None
+            eligible
             and observation is not None
-            and plan is not None
-            and self._fallback_flight != plan.flight_id
             and not off_rule
             and (self.teacher is None or not self.teacher.drives(plan.flight_id))
         )
