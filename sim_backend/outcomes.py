@@ -5,8 +5,8 @@
   first floor contact is inside the designated area (``hamletd.core.court.in_designated_area``).
 * landing: the first floor contact of the returned shuttle after a hit, else of the served one.
   In a rally the opponent plays a good return before it lands: its landing is where it would have.
-* reachable: whether the launch could be hit at all (``sim_backend.reachability``; None where it
-  was not judged: the opponent's shots in a rally).
+* reachable: whether the launch (the serve, or the opponent's stroke in a rally) could be hit at
+  all (``sim_backend.reachability``), from where the robot was at that moment.
 * shot_type: the scenario's kind of shot (SPEC "shot": clear, drop, drive, smash, lift, net, serve).
 """
 

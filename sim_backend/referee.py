@@ -76,8 +76,8 @@ class _Shot:
         self.would_land: WouldLand | None = None  # if it is playable
         self.strike: Strike | None = None  # where the opponent will take the return
         self.body_contact = False
-        # SPEC reachable, of a serve: its true flight from the launch (stepped as the real one goes
-        # on, judged with the outcome) against the chassis (x, y, vx, vy) at the launch.
+        # SPEC reachable, of a serve or an opponent's shot: its true flight from the launch (stepped
+        # as the real one goes on, judged with the outcome) against the chassis (x, y, vx, vy) then.
         self.ghost: GhostFlight | None = None
         self.ghost_chassis: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
@@ -283,6 +283,8 @@ class Referee:
         opponent.struck(t_ns / NS_PER_S, strike.stance)
         flight_id = self._physics.strike_anew(played.velocity)
         self._shot = _Shot(shot.launch, flight_id, t_ns, shot.rally, shot.shot + 1)
+        # The opponent's stroke is this shot's launch: reachable from the robot's state now.
+        self._shot.ghost, self._shot.ghost_chassis = self._launch_ghost()
         self._record_opponent_shot(self._shot, played, position, t_ns)
 
 

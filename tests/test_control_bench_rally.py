@@ -8,11 +8,12 @@ import pytest
 from hamletd.cli.main import main
 from hamletd.core.court import in_designated_area
 from hamletd.wiring import rally_bench
-from hamletd.wiring.rally_bench import Rally, RallyShot, summary
+from hamletd.wiring.rally_bench import Rally, RallyShot, reachable_by_shot, summary
 
 
-def _rally(*shots: tuple[str, bool, bool]) -> Rally:
-    return Rally(tuple(RallyShot(kind, counted, returned) for kind, counted, returned in shots))
+def _rally(*shots: tuple[str, bool, bool] | tuple[str, bool, bool, bool]) -> Rally:
+    """Shots as (kind, counted, returned[, reachable]); reachable defaults to True."""
+    return Rally(tuple(RallyShot(*shot) if len(shot) == 4 else RallyShot(*shot, True) for shot in shots))
 
 
 def test_the_summary_counts_only_shots_landing_in_and_rallies_by_their_returns():
@@ -30,6 +31,21 @@ def test_the_summary_counts_only_shots_landing_in_and_rallies_by_their_returns()
     assert doc["by_shot"]["drop"]["success_rate"] == 0.0 and "net" not in doc["by_shot"]
     assert doc["sets"] == [{"return_success_rate": pytest.approx(2 / 3), "max_rally": 2},
                            {"return_success_rate": pytest.approx(2 / 3), "max_rally": 3}]
+
+
+def test_the_reachable_counts_are_of_the_counted_shots_and_their_returns():
+    results = [
+        [_rally(("lift", True, True), ("drop", True, False, False), ("drop", True, False)),
+         _rally(("smash", False, False, False))],  # out: not counted, reachable or not
+        [_rally(("drop", True, True), ("smash", True, False, False))],
+    ]
+    reach = reachable_by_shot(results)
+    assert reach["drop"] == {"attempts": 3, "reachable": 2, "successes_reachable": 1}
+    assert reach["smash"] == {"attempts": 1, "reachable": 0, "successes_reachable": 0}
+    assert reach["lift"] == {"attempts": 1, "reachable": 1, "successes_reachable": 1}
+    assert reach["all"] == {"attempts": 5, "reachable": 3, "successes_reachable": 2}
+    assert "net" not in reach
+    assert set(summary(results)) == {"return_success_rate", "max_rally", "mean_rally", "by_shot", "sets"}  # SPEC's JSON
 
 
 def test_bench_rally_plays_rallies_to_an_error_and_writes_the_spec_json(tmp_path, monkeypatch):
@@ -63,6 +79,11 @@ def test_bench_rally_plays_rallies_to_an_error_and_writes_the_spec_json(tmp_path
     assert doc["mean_rally"] == pytest.approx(sum(r.length for r in rallies) / 3)
     shots = referee.opponent_shots
     assert [(s.rally, s.shot) for s in shots] == [(o.rally, o.shot) for o in outcomes]
+    # Every shot, the opponent's strokes too, is judged reachable from where the robot was; a
+    # return is always of a reachable shot (SPEC: a hit is always reachable).
+    assert all(o.reachable is not None for o in outcomes)
+    assert all(o.reachable for o in outcomes if o.hit)
+    assert [s.reachable for r in rallies for s in r.shots] == [bool(o.reachable) for o in outcomes]
     counted = [o for o, s in zip(outcomes, shots) if s.lands_in]
     assert doc["return_success_rate"] == pytest.approx(sum(o.success for o in counted) / len(counted))
     for k in range(3):

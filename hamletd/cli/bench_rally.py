@@ -61,7 +61,7 @@ def _progress(bench) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hamletd.cli.common import load_config_from_args
-    from hamletd.wiring.rally_bench import RallyBench, plot_rallies, run_rallies, summary
+    from hamletd.wiring.rally_bench import RallyBench, plot_rallies, reachable_by_shot, run_rallies, summary
 
     config = load_config_from_args(args).with_overrides(drivers={"backend": "sim"}, arm={"strategy": args.strategy})
     if args.preset is not None:
@@ -84,9 +84,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"{i + 1:<9}{len(rallies):>8}{s['return_success_rate']:>21.3f}{s['max_rally']:>11d}")
     print(f"{'overall':<9}{sum(len(r) for r in bench.results):>8}{doc['return_success_rate']:>21.3f}{doc['max_rally']:>11d}")
     print(f"mean rally {doc['mean_rally']:.2f}")
-    print(f"{'shot':<9}{'attempts':>9}{'successes':>11}{'return success rate':>21}")
-    for kind, s in doc["by_shot"].items():
-        print(f"{kind:<9}{s['attempts']:>9}{s['successes']:>11}{s['success_rate']:>21.3f}")
+    reach = reachable_by_shot(bench.results)
+    print(f"{'shot':<9}{'attempts':>9}{'successes':>11}{'return success rate':>21}{'reachable':>11}{'success | reachable':>21}")
+    for kind, r in reach.items():
+        if kind == "all":
+            successes, rate = sum(s["successes"] for s in doc["by_shot"].values()), doc["return_success_rate"]
+        else:
+            successes, rate = doc["by_shot"][kind]["successes"], doc["by_shot"][kind]["success_rate"]
+        among = f"{r['successes_reachable'] / r['reachable']:.3f}" if r["reachable"] else "-"
+        print(f"{kind:<9}{r['attempts']:>9}{successes:>11}{rate:>21.3f}{r['reachable']:>11}{among:>21}")
     sim_s = result.world.sim_seconds
     print(f"simulated {sim_s:.1f} s in {result.wall_seconds:.1f} s of wall time ({sim_s / max(result.wall_seconds, 1e-9):.1f}x real time)")
     if args.json:

@@ -36,6 +36,7 @@ class RallyShot:
     kind: str
     counted: bool  # would land in the robot's singles court
     returned: bool  # the robot's return went over and in (or was taken by the opponent)
+    reachable: bool  # SPEC reachable, from where the robot was when the opponent struck
 
 
 @dataclass(frozen=True)
@@ -72,9 +73,10 @@ class RallyBench:
         if self.done or not referee.all_serves_done:
             return self.done
         rally = self._scored
-        returned = {o.shot: bool(o.success) for o in referee.outcomes if o.rally == rally}
+        outcomes = {o.shot: o for o in referee.outcomes if o.rally == rally}
         shots = tuple(
-            RallyShot(s.kind, s.lands_in, returned[s.shot]) for s in referee.opponent_shots if s.rally == rally
+            RallyShot(s.kind, s.lands_in, bool(outcomes[s.shot].success), bool(outcomes[s.shot].reachable))
+            for s in referee.opponent_shots if s.rally == rally
         )
         self.results[rally // self.rounds].append(Rally(shots))
         self._scored += 1
@@ -112,9 +114,24 @@ def summary(results: list[list[Rally]]) -> dict:
     }
 
 
+def reachable_by_shot(results: list[list[Rally]]) -> dict[str, dict[str, int]]:
+    """Per shot type (and "all") of the counted shots: how many the robot could have reached at all
+    and how many of those it returned. Not in SPEC's JSON; printed and plotted beside it, so that a
+    rate reads against what was physically possible."""
+    counted = [s for rallies in results for r in rallies for s in r.shots if s.counted]
+    out = {}
+    for kind in (*SHOT_TYPES, "all"):
+        shots = [s for s in counted if kind in ("all", s.kind)]
+        if shots:
+            reach = [s for s in shots if s.reachable]
+            out[kind] = {"attempts": len(shots), "reachable": len(reach), "successes_reachable": sum(s.returned for s in reach)}
+    return out
+
+
 def plot_rallies(results: list[list[Rally]], path: Path) -> None:
     """Rally lengths per set (top) and the return success rate per shot type (bottom)."""
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -132,14 +149,24 @@ def plot_rallies(results: list[list[Rally]], path: Path) -> None:
     top.set_title(f"mean rally {doc['mean_rally']:.2f}, max rally {doc['max_rally']}", fontsize=10)
     top.legend(fontsize=8)
     kinds = list(doc["by_shot"])
-    rates = [doc["by_shot"][k]["success_rate"] for k in kinds]
-    bars = bottom.bar(kinds, rates, color="tab:green")
+    reach = reachable_by_shot(results)
+    xs = np.arange(len(kinds))
+    width = 0.4
+    bars = bottom.bar(xs - width / 2, [doc["by_shot"][k]["success_rate"] for k in kinds], width, color="tab:green", label="of all")
     for bar, k in zip(bars, kinds):
         s = doc["by_shot"][k]
         bottom.annotate(f"{s['successes']}/{s['attempts']}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
-                        ha="center", va="bottom", fontsize=8)
-    bottom.set_ylim(0.0, 1.1)
+                        ha="center", va="bottom", fontsize=7)
+    among = [reach[k]["successes_reachable"] / reach[k]["reachable"] if reach[k]["reachable"] else 0.0 for k in kinds]
+    bars = bottom.bar(xs + width / 2, among, width, color="tab:olive", label="of the reachable")
+    for bar, k in zip(bars, kinds):
+        r = reach[k]
+        bottom.annotate(f"{r['successes_reachable']}/{r['reachable']}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                        ha="center", va="bottom", fontsize=7)
+    bottom.set_xticks(xs, kinds)
+    bottom.set_ylim(0.0, 1.3)
     bottom.set_ylabel("return success rate")
+    bottom.legend(fontsize=8, loc="upper left", ncol=2)
     bottom.set_title(f"per shot type (shots landing in the robot's singles court); overall {doc['return_success_rate']:.3f}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
