@@ -4,7 +4,7 @@ t_avail > T_b and frozen after; the low-level controller's limits; odd predictio
 
 import numpy as np
 import pytest
-from control_fakes import AERO_LENGTH, IntegratingChassis, RecordingArm, arm_at, drifting_predictions, prediction_at
+from control_fakes import IntegratingChassis, RecordingArm, arm_at, drifting_predictions
 
 from hamletd.core.devices import ChassisState
 from hamletd.core.blackboard import Blackboard, NullTelemetry
@@ -68,25 +68,6 @@ def test_p_tar_follows_the_prediction_until_T_b_then_freezes(scripted):
     assert len(frozen) == 1  # never recomputed once t_avail <= T_b
     # ... although the predicted hit point kept moving
     assert len({tuple(np.round(p.p_h, 4)) for p in after}) > 1
-
-
-@pytest.mark.parametrize("vx, after_hit, released", [
-    (15.0, True, True),  # the robot's return on its way over the net: home at once
-    (-15.0, True, False),  # a new flight coming in (a tracker split): the plan holds
-    (15.0, False, False),  # before the hit time nothing ends the plan
-])
-def test_the_plan_ends_once_the_return_is_on_its_way(scripted, vx, after_hit, released):
-    preds, plans, _ = scripted
-    t_h_ns = plans[-1].t_h_ns  # the planned hit time: the plan outlives it by the hold otherwise
-    t_new_ns = t_h_ns + 50_000_000 if after_hit else t_h_ns - 100_000_000
-    preds = [p for p in preds if p[0] < t_new_ns]
-    preds.append((t_new_ns, prediction_at(t_new_ns, 2, np.array([-4.0, 0.0, 1.8, vx, 0.0, 6.0]), AERO_LENGTH, CONFIG.planner.H_b)))
-    plans, _, _ = run_flight(CONFIG, preds, until_s=(t_new_ns + 2 * TICK_NS) / NS_PER_S)
-    hold_s = 0.3  # the planner keeps a plan this long past t_h otherwise (the follow-through)
-    assert plans[-3] is not None and plans[-3].flight_id == 1  # the tick before the new flight
-    assert (plans[-1] is None) == released
-    if not released:
-        assert plans[-1].flight_id == 1 and (plans[-1].t_ns - plans[-1].t_h_ns) / NS_PER_S < hold_s
 
 
 def test_p_tar_puts_the_racket_at_the_hit_point(scripted):

@@ -128,10 +128,6 @@ class ChassisPlanner:
         end = self.controller.predict(ChassisMotion(chassis.x, chassis.y, vx, vy), (float(goal[0]), float(goal[1])), t_avail)
         return np.array((end.x, end.y)), self.controller.predict_heading(chassis.alpha, t_avail)
 
-    def release(self) -> None:
-        """The flight is over for the chassis (the robot's return is on its way): no plan, home."""
-        self.state = None
-
     def tick(self, t_ns: int) -> ChassisPlan | None:
         """The planner state at this tick: sigma, t_avail, the freeze; None between flights."""
         s = self.state

@@ -179,7 +179,6 @@ class ControlStage(Stage):
         if board.chassis_plant_accel_mps2 is not None:
             self.planner.controller.plant.value = board.chassis_plant_accel_mps2  # p_base at what the plant achieves
         self._plan_if_due(t_ns)
-        self._release_after_return(t_ns)
         plan = self.planner.tick(t_ns)
         board.plan = plan
         if plan is not None:
@@ -268,19 +267,6 @@ class ControlStage(Stage):
         if new_flight:
             self._start_flight(hit.flight_id)
         self._pending = _PlanInProgress(hit=hit)
-
-    def _release_after_return(self, t_ns: int) -> None:
-        """Past the hit time, once the tracker follows a new flight on its way over the net (the
-        robot's own return), the plan has nothing left to do: the chassis recovers toward home at
-        once instead of holding the hit position for the rest of the planner's 0.3 s hold. In a rally
-        that hold is time the opponent's next shot needs: traced, the opponent's drops were struck
-        while the robot still stood where it had hit, and none was returned."""
-        state = self.planner.state
-        if state is None or t_ns < state.hit.t_h_ns:
-            return
-        prediction = self._chassis_prediction(t_ns)
-        if prediction is not None and prediction.flight_id != state.flight_id and prediction.state0[3] > 0.0:
-            self.planner.release()
 
     def _planned_hit(self, flight_id: int) -> HitTarget | None:
         state = self.planner.state
