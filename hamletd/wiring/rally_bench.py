@@ -87,7 +87,7 @@ class RallyBench:
 
 
 def _rate(rallies: list[Rally]) -> tuple[int, int]:
-    counted = [s for r in rallies for s in r.shots if s.counted]
+    counted = _counted([rallies])
     return sum(s.returned for s in counted), len(counted)
 
 
@@ -96,11 +96,9 @@ def summary(results: list[list[Rally]]) -> dict:
     rallies = [r for rallies in results for r in rallies]
     ok, n = _rate(rallies)
     by_shot = {}
-    for kind in SHOT_TYPES:
-        attempts = [s for r in rallies for s in r.shots if s.counted and s.kind == kind]
-        if attempts:  # a shot type never played has no rate
-            successes = sum(s.returned for s in attempts)
-            by_shot[kind] = {"attempts": len(attempts), "successes": successes, "success_rate": successes / len(attempts)}
+    for kind, attempts in _by_kind(_counted(results)).items():
+        successes = sum(s.returned for s in attempts)
+        by_shot[kind] = {"attempts": len(attempts), "successes": successes, "success_rate": successes / len(attempts)}
     sets = []
     for set_rallies in results:
         set_ok, set_n = _rate(set_rallies)
@@ -118,14 +116,26 @@ def reachable_by_shot(results: list[list[Rally]]) -> dict[str, dict[str, int]]:
     """Per shot type (and "all") of the counted shots: how many the robot could have reached at all
     and how many of those it returned. Not in SPEC's JSON; printed and plotted beside it, so that a
     rate reads against what was physically possible."""
-    counted = [s for rallies in results for r in rallies for s in r.shots if s.counted]
+    counted = _counted(results)
+    groups = _by_kind(counted)
+    if counted:
+        groups["all"] = counted
     out = {}
-    for kind in (*SHOT_TYPES, "all"):
-        shots = [s for s in counted if kind in ("all", s.kind)]
-        if shots:
-            reach = [s for s in shots if s.reachable]
-            out[kind] = {"attempts": len(shots), "reachable": len(reach), "successes_reachable": sum(s.returned for s in reach)}
+    for kind, shots in groups.items():
+        reach = [s for s in shots if s.reachable]
+        out[kind] = {"attempts": len(shots), "reachable": len(reach), "successes_reachable": sum(s.returned for s in reach)}
     return out
+
+
+def _counted(results: list[list[Rally]]) -> list[RallyShot]:
+    """The opponent's shots that count: those landing in the robot's singles court."""
+    return [s for rallies in results for r in rallies for s in r.shots if s.counted]
+
+
+def _by_kind(shots: list[RallyShot]) -> dict[str, list[RallyShot]]:
+    """``shots`` by shot type, in SHOT_TYPES order; a type never played is left out (it has no rate)."""
+    groups = {kind: [s for s in shots if s.kind == kind] for kind in SHOT_TYPES}
+    return {kind: group for kind, group in groups.items() if group}
 
 
 def plot_rallies(results: list[list[Rally]], path: Path) -> None:
