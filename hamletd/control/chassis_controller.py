@@ -5,9 +5,15 @@ parameters and the current motion", so the law that drives the wheels and the la
 p_base are one and the same code here: ``command`` for the chassis loop, ``predict`` for the
 planner, which runs the same steps forward without touching the hardware.
 
-Law (world frame): toward the target at the speed v = min(v_max, sqrt(2 a_brake d), k_p d) (d the
-distance left: cruise, brake in time, settle proportionally), the change of the commanded velocity
-limited to a_max per second (v_max, a_max: the [chassis] profile's planner limits); the heading is held at 0 by a proportional yaw rate.
+Law (world frame): toward the target at the speed v = min(v_max, v_brake(d), k_p d) (d the distance
+left: cruise, brake in time, settle proportionally), the change of the commanded velocity limited
+to a_max per second (v_max, a_max: the [chassis] profile's planner limits); the heading is held at
+0 by a proportional yaw rate. v_brake is the speed from which the plant still stops within d when
+it follows the command tau late (``[planner] brake_lag_s``): v tau + v^2 / (2 a_brake) = d. Braking
+on sqrt(2 a_brake d) alone, a plant whose velocity loop lags (the hall's: 1/15 s) ran past the
+target (serving machine, pi_PM: p90 0.12 m, up to 0.2 m on the slower tri chassis; now p90 0.03 m),
+and where the chassis arrives at the last moment the arm met the shuttle 0.35 m ahead of the base
+instead of its usual 0.25 (the learned policy, which sees no chassis state, then missed).
 
 The plant may fall short of the profile's acceleration (load, floor, battery: the hall preset's
 chassis runs at 0.7 of it). Commanding a_max and braking on it, the chassis then arrives late and
@@ -117,6 +123,7 @@ class ChassisController:
         self.max_speed = chassis.planner_max_speed_mps
         self.max_accel = chassis.planner_max_accel_mps2
         self.gain = config.position_gain
+        self.brake_lag = config.brake_lag_s
         self.heading_gain = config.heading_gain
         self.period_s = period_s
         # What the plant achieves: measured by ``command``; ``predict`` reads it too (the
@@ -137,7 +144,9 @@ class ChassisController:
         if dist > 1e-9:
             # min(cruise, brake, settle) without the builtin's call overhead
             speed = self.max_speed
-            brake = math.sqrt(2.0 * _BRAKE_SHARE * brake_accel * dist)
+            decel = _BRAKE_SHARE * brake_accel
+            lag = self.brake_lag
+            brake = decel * (math.sqrt(lag * lag + 2.0 * dist / decel) - lag)
             if brake < speed:
                 speed = brake
             settle = self.gain * dist
