@@ -159,9 +159,9 @@ def test_chassis_controller_tracks_the_plan_then_goes_home_within_limits():
         stage.step(t_ns)
         chassis.integrate(t_ns, dt)
         speeds.append(np.hypot(chassis.commands[-1].vx, chassis.commands[-1].vy))
-        if i == 149:  # 4.9 m in 1.5 s, braking [planner] brake_lag_s early
-            assert np.hypot(chassis.state.x - target[0], chassis.state.y - target[1]) < 0.02
-    assert np.hypot(chassis.state.x + 3.6, chassis.state.y) < 0.02  # home again
+        if i == 149:
+            assert np.hypot(chassis.state.x - target[0], chassis.state.y - target[1]) < 0.01
+    assert np.hypot(chassis.state.x + 3.6, chassis.state.y) < 0.01  # home again
     assert max(speeds) <= config.chassis.active.planner_max_speed_mps + 1e-9
     accel = np.abs(np.diff(speeds)) / dt
     assert accel.max() <= config.chassis.active.planner_max_accel_mps2 + 1e-6
@@ -170,12 +170,12 @@ def test_chassis_controller_tracks_the_plan_then_goes_home_within_limits():
     assert chassis.commands[-1].vx == 0.0 and chassis.commands[-1].vy == 0.0
 
 
-@pytest.mark.parametrize("lag_s, overrun_m", [(0.0, 0.1), (0.07, 0.03)])
-def test_the_chassis_brakes_early_enough_for_a_lagging_plant(lag_s, overrun_m):
+@pytest.mark.parametrize("lag_s", [0.0, 0.07])
+def test_the_chassis_brakes_early_enough_for_a_lagging_plant(lag_s):
     # A plant whose velocity follows the command through a first-order lag (the hall's velocity
     # loop, 15/s) and at 0.7 of the profile's acceleration, as a real base: braking on the stopping
-    # distance alone it runs past a target 3 m away by more than 0.1 m; allowing for the lag, by
-    # a few centimetres at most.
+    # distance alone (the paper's law) it runs past a target 3 m away by more than 0.1 m; allowing
+    # for the lag ([planner] brake_lag_s), by a few centimetres at most. Both settle on it.
     from hamletd.control.chassis_controller import ChassisController
 
     config = load_config(None).with_overrides(planner={"brake_lag_s": lag_s})
@@ -190,11 +190,11 @@ def test_the_chassis_brakes_early_enough_for_a_lagging_plant(lag_s, overrun_m):
         vx += max(-0.7 * limit * 0.01, min(0.7 * limit * 0.01, dv))
         x += vx * 0.01
         farthest = max(farthest, x)
-    assert abs(x - 3.0) < 0.01  # settled on the target
+    assert abs(x - 3.0) < 0.01
     if lag_s == 0.0:
-        assert farthest - 3.0 > overrun_m
+        assert farthest - 3.0 > 0.1
     else:
-        assert farthest - 3.0 < overrun_m
+        assert farthest - 3.0 < 0.03
 
 
 @pytest.mark.parametrize("share", [1.0, 0.7, 0.5])

@@ -8,12 +8,15 @@ planner, which runs the same steps forward without touching the hardware.
 Law (world frame): toward the target at the speed v = min(v_max, v_brake(d), k_p d) (d the distance
 left: cruise, brake in time, settle proportionally), the change of the commanded velocity limited
 to a_max per second (v_max, a_max: the [chassis] profile's planner limits); the heading is held at
-0 by a proportional yaw rate. v_brake is the speed from which the plant still stops within d when
-it follows the command tau late (``[planner] brake_lag_s``): v tau + v^2 / (2 a_brake) = d. Braking
-on sqrt(2 a_brake d) alone, a plant whose velocity loop lags (the hall's: 1/15 s) ran past the
-target (serving machine, pi_PM: p90 0.12 m, up to 0.2 m on the slower tri chassis; now p90 0.03 m),
-and where the chassis arrives at the last moment the arm met the shuttle 0.35 m ahead of the base
-instead of its usual 0.25 (the learned policy, which sees no chassis state, then missed).
+0 by a proportional yaw rate. v_brake = sqrt(2 a_brake d), the paper's law; or, with ``[planner]
+brake_lag_s`` = tau > 0, the speed from which a plant that follows the command tau late still stops
+within d: v tau + v^2 / (2 a_brake) = d. The hall's velocity loop lags 1/15 s, and the paper's law
+runs past its target (serving machine, pi_PM: p90 0.12 m, up to 0.2 m on the slower tri chassis;
+with tau = 0.07 s p90 0.03 m). Measured (README, "The reality gap"), allowing for the lag helps the
+learned policy on tri (the arm then meets the shuttle at its usual 0.25 m ahead of the base, not
+0.35) but costs more than it buys elsewhere: braking earlier arrives later, more frozen hits are
+refined off the paper's rule and handed to pi_PM, and pi_PM itself loses a serve or two. So it is
+off by default.
 
 The plant may fall short of the profile's acceleration (load, floor, battery: the hall preset's
 chassis runs at 0.7 of it). Commanding a_max and braking on it, the chassis then arrives late and
@@ -146,7 +149,10 @@ class ChassisController:
             speed = self.max_speed
             decel = _BRAKE_SHARE * brake_accel
             lag = self.brake_lag
-            brake = decel * (math.sqrt(lag * lag + 2.0 * dist / decel) - lag)
+            if lag == 0.0:
+                brake = math.sqrt(2.0 * decel * dist)
+            else:
+                brake = decel * (math.sqrt(lag * lag + 2.0 * dist / decel) - lag)
             if brake < speed:
                 speed = brake
             settle = self.gain * dist
