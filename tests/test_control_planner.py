@@ -142,7 +142,7 @@ def test_estop_and_mode_stop_the_arm(estop, mode, source):
 
 
 def test_chassis_controller_tracks_the_plan_then_goes_home_within_limits():
-    config = CONFIG
+    config = CONFIG.with_overrides(planner={"brake_lag_s": 0.0})  # the fake moves at the command at once: no lag
     board = Blackboard(mode="run")
     chassis = IntegratingChassis(-3.6, 0.0)
     stage = ChassisControlStage(config, board, NullTelemetry(), chassis)
@@ -195,6 +195,30 @@ def test_the_chassis_brakes_early_enough_for_a_lagging_plant(lag_s):
         assert farthest - 3.0 > 0.1
     else:
         assert farthest - 3.0 < 0.03
+
+
+def test_p_base_follows_a_lagging_plant_not_the_command():
+    # With brake_lag_s the command leads the plant by the lag while braking; p_base must predict
+    # where the plant gets to (run the same plant as the test above, at the profile's limit, and
+    # compare with predict() from the same start), not where the command alone would lead.
+    from hamletd.control.chassis_controller import ChassisController, ChassisMotion
+
+    config = load_config(None).with_overrides(planner={"brake_lag_s": 1.0 / 15.0, "learn_plant_accel": False})
+    limit = config.chassis.active.planner_max_accel_mps2
+    controller = ChassisController(config.planner, config.chassis.active, 0.01)
+    target = (3.0, 0.0)
+    predictions = {k: controller.predict(ChassisMotion(0.0, 0.0, 0.0, 0.0), target, k * 0.01, measured=(0.0, 0.0)) for k in (50, 100, 140, 200)}
+    command_only = {k: controller.predict(ChassisMotion(0.0, 0.0, 0.0, 0.0), target, k * 0.01) for k in predictions}
+    x = vx = 0.0
+    last = None
+    for k in range(1, 201):
+        last = controller.command(ChassisState(t_ns=k * 10_000_000, x=x, y=0.0, alpha=0.0, vx=vx, vy=0.0, omega=0.0), last, target)
+        dv = 15.0 * (last.vx - vx) * 0.01
+        vx += max(-limit * 0.01, min(limit * 0.01, dv))
+        x += vx * 0.01
+        if k in predictions:
+            assert predictions[k].x == pytest.approx(x, abs=0.03)
+    assert max(abs(command_only[k].x - predictions[k].x) for k in predictions) > 0.1
 
 
 @pytest.mark.parametrize("share", [1.0, 0.7, 0.5])

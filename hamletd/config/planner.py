@@ -15,9 +15,9 @@ class PlannerConfig(Section):
     home: tuple[float, float] = Field((-3.6, 0.0), description="chassis rest position (x, y) on the robot's half")
     position_gain: float = Field(6.0, gt=0, description="1/s, proportional gain of the position controller")
     heading_gain: float = Field(8.0, gt=0, description="1/s, gain holding the chassis heading at 0")
-    brake_lag_s: float = Field(0.0, ge=0.0, le=0.5, description="s, how long the chassis plant takes to follow a change of the "
-                               "commanded velocity; the position controller brakes that much earlier (0: the paper's law, the default; "
-                               "the README's 'The reality gap' has what 0.07 did)")
+    brake_lag_s: float = Field(0.07, ge=0.0, le=0.5, description="s, how long the chassis plant takes to follow a change of the "
+                               "commanded velocity (a velocity step's time to 63 %); the position controller brakes for it and "
+                               "p_base is predicted with it (0: the paper's law)")
     learn_plant_accel: bool = Field(True, description="brake on, and predict p_base with, the acceleration the chassis plant is "
                                     "measured to achieve (off: the profile's, as the paper's controller)")
 

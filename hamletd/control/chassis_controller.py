@@ -8,15 +8,14 @@ planner, which runs the same steps forward without touching the hardware.
 Law (world frame): toward the target at the speed v = min(v_max, v_brake(d), k_p d) (d the distance
 left: cruise, brake in time, settle proportionally), the change of the commanded velocity limited
 to a_max per second (v_max, a_max: the [chassis] profile's planner limits); the heading is held at
-0 by a proportional yaw rate. v_brake = sqrt(2 a_brake d), the paper's law; or, with ``[planner]
-brake_lag_s`` = tau > 0, the speed from which a plant that follows the command tau late still stops
-within d: v tau + v^2 / (2 a_brake) = d. The hall's velocity loop lags 1/15 s, and the paper's law
-runs past its target (serving machine, pi_PM: p90 0.12 m, up to 0.2 m on the slower tri chassis;
-with tau = 0.07 s p90 0.03 m). Measured (README, "The reality gap"), allowing for the lag helps the
-learned policy on tri (the arm then meets the shuttle at its usual 0.25 m ahead of the base, not
-0.35) but costs more than it buys elsewhere: braking earlier arrives later, more frozen hits are
-refined off the paper's rule and handed to pi_PM, and pi_PM itself loses a serve or two. So it is
-off by default.
+0 by a proportional yaw rate. v_brake is the speed from which a plant that follows the command
+tau late (``[planner] brake_lag_s``) still stops within d: v tau + v^2 / (2 a_brake) = d (tau = 0:
+sqrt(2 a_brake d), the paper's law). The hall's velocity loop lags 1/15 s, and on the paper's law
+the chassis ran past its target (serving machine, pi_PM: p90 0.12 m, up to 0.3 m; with tau = 0.07 s
+p90 0.03 m); where it arrived at the last moment the arm met the shuttle 0.35 m ahead of the base
+instead of its usual 0.25 (the learned policy, which sees no chassis state, missed). ``predict``
+models the same lag: the command leads the plant while braking, and a p_base that took the command
+for the plant fell short of where the chassis gets to (README, "The reality gap", has both).
 
 The plant may fall short of the profile's acceleration (load, floor, battery: the hall preset's
 chassis runs at 0.7 of it). Commanding a_max and braking on it, the chassis then arrives late and
@@ -186,9 +185,19 @@ class ChassisController:
         omega = min(max(-self.heading_gain * wrap_angle(state.alpha), -MAX_YAW_RATE), MAX_YAW_RATE)
         return ChassisCommand(vx, vy, omega)
 
-    def predict(self, start: ChassisMotion, target: tuple[float, float], duration_s: float) -> ChassisMotion:
+    def predict(
+        self, start: ChassisMotion, target: tuple[float, float], duration_s: float, measured: tuple[float, float] | None = None
+    ) -> ChassisMotion:
         """Where the law takes the chassis in ``duration_s`` (p_base when the duration is t_avail),
-        at the acceleration the plant achieves."""
+        at the acceleration the plant achieves; ``start`` carries the last commanded velocity.
+
+        With ``brake_lag_s`` the plant is modelled as following the command that late, from its
+        ``measured`` velocity: the law that brakes early for the lag does not arrive later, its
+        command only leads the plant, and a p_base that took the command for the plant would fall
+        short of where the chassis gets to.
+        """
+        if self.brake_lag > 0.0 and measured is not None:
+            return self._predict_lagging(start, measured, target, duration_s)
         x, y, vx, vy = start.x, start.y, start.vx, start.vy
         t = 0.0
         tx, ty = target
@@ -200,6 +209,33 @@ class ChassisController:
             x, y, vx, vy, _ = step(x, y, vx, vy, tx, ty, dt, accel, accel)
             t += dt
             if abs(x - tx) < 1e-4 and abs(y - ty) < 1e-4 and abs(vx) < 1e-3 and abs(vy) < 1e-3:
+                return ChassisMotion(tx, ty, 0.0, 0.0)
+        return ChassisMotion(x, y, vx, vy)
+
+    def _predict_lagging(
+        self, start: ChassisMotion, measured: tuple[float, float], target: tuple[float, float], duration_s: float
+    ) -> ChassisMotion:
+        """``predict`` for a plant whose velocity follows the command through a first-order lag
+        of ``brake_lag_s``, its change limited to the acceleration the plant achieves."""
+        x, y, cvx, cvy = start.x, start.y, start.vx, start.vy
+        vx, vy = measured
+        t = 0.0
+        tx, ty = target
+        period, step, lag = self.period_s, self._step, self.brake_lag
+        accel = self.plant.value
+        while t < duration_s - 1e-9:
+            left = duration_s - t
+            dt = left if left < period else period
+            _, _, cvx, cvy, _ = step(x, y, cvx, cvy, tx, ty, dt, accel, accel)
+            share = dt / lag if dt < lag else 1.0
+            ax, ay = (cvx - vx) * share, (cvy - vy) * share
+            dv = math.hypot(ax, ay)
+            if dv > accel * dt:
+                ax, ay = ax * accel * dt / dv, ay * accel * dt / dv
+            vx, vy = vx + ax, vy + ay
+            x, y = x + vx * dt, y + vy * dt
+            t += dt
+            if abs(x - tx) < 1e-4 and abs(y - ty) < 1e-4 and abs(vx) < 1e-3 and abs(vy) < 1e-3 and abs(cvx) < 1e-3 and abs(cvy) < 1e-3:
                 return ChassisMotion(tx, ty, 0.0, 0.0)
         return ChassisMotion(x, y, vx, vy)
 

@@ -125,7 +125,9 @@ class ChassisPlanner:
     ) -> tuple[np.ndarray, float]:
         """p_base and alpha at t_h: the controller law run forward from the current motion."""
         vx, vy = (last.vx, last.vy) if last is not None else (chassis.vx, chassis.vy)
-        end = self.controller.predict(ChassisMotion(chassis.x, chassis.y, vx, vy), (float(goal[0]), float(goal[1])), t_avail)
+        end = self.controller.predict(
+            ChassisMotion(chassis.x, chassis.y, vx, vy), (float(goal[0]), float(goal[1])), t_avail, measured=(chassis.vx, chassis.vy)
+        )
         return np.array((end.x, end.y)), self.controller.predict_heading(chassis.alpha, t_avail)
 
     def tick(self, t_ns: int) -> ChassisPlan | None:
