@@ -148,7 +148,7 @@ class ChassisController:
             speed = self.max_speed
             decel = _BRAKE_SHARE * brake_accel
             lag = self.brake_lag
-            if lag == 0.0:
+            if lag == 0.0:  # the paper's law, to the bit as before the lag (replays and trained runs)
                 brake = math.sqrt(2.0 * decel * dist)
             else:
                 brake = decel * (math.sqrt(lag * lag + 2.0 * dist / decel) - lag)
@@ -192,9 +192,9 @@ class ChassisController:
         at the acceleration the plant achieves; ``start`` carries the last commanded velocity.
 
         With ``brake_lag_s`` the plant is modelled as following the command that late, from its
-        ``measured`` velocity: the law that brakes early for the lag does not arrive later, its
-        command only leads the plant, and a p_base that took the command for the plant would fall
-        short of where the chassis gets to.
+        ``measured`` velocity: while braking the command leads the plant (which keeps to about the
+        paper's braking curve), and a p_base that took the command for the plant fell short of
+        where the chassis got to.
         """
         if self.brake_lag > 0.0 and measured is not None:
             return self._predict_lagging(start, measured, target, duration_s)
