@@ -170,6 +170,22 @@ def test_chassis_controller_tracks_the_plan_then_goes_home_within_limits():
     assert chassis.commands[-1].vx == 0.0 and chassis.commands[-1].vy == 0.0
 
 
+def lagging_plant_positions(controller, target: tuple[float, float], accel_limit: float, periods: int) -> list[float]:
+    """x after each 10 ms period of a plant on the x axis whose velocity follows the controller's
+    command through a first-order lag (the hall's velocity loop, 15/s), its change limited to
+    ``accel_limit``: a real base, as the controller commands it."""
+    x = vx = 0.0
+    last = None
+    positions = []
+    for k in range(periods):
+        last = controller.command(ChassisState(t_ns=k * 10_000_000, x=x, y=0.0, alpha=0.0, vx=vx, vy=0.0, omega=0.0), last, target)
+        dv = 15.0 * (last.vx - vx) * 0.01
+        vx += max(-accel_limit * 0.01, min(accel_limit * 0.01, dv))
+        x += vx * 0.01
+        positions.append(x)
+    return positions
+
+
 @pytest.mark.parametrize("lag_s", [0.0, 0.07])
 def test_the_chassis_brakes_early_enough_for_a_lagging_plant(lag_s):
     # A plant whose velocity follows the command through a first-order lag (the hall's velocity
@@ -181,15 +197,8 @@ def test_the_chassis_brakes_early_enough_for_a_lagging_plant(lag_s):
     config = load_config(None).with_overrides(planner={"brake_lag_s": lag_s})
     limit = config.chassis.active.planner_max_accel_mps2
     controller = ChassisController(config.planner, config.chassis.active, 0.01)
-    x = vx = 0.0
-    last = None
-    farthest = 0.0
-    for k in range(300):
-        last = controller.command(ChassisState(t_ns=k * 10_000_000, x=x, y=0.0, alpha=0.0, vx=vx, vy=0.0, omega=0.0), last, (3.0, 0.0))
-        dv = 15.0 * (last.vx - vx) * 0.01
-        vx += max(-0.7 * limit * 0.01, min(0.7 * limit * 0.01, dv))
-        x += vx * 0.01
-        farthest = max(farthest, x)
+    positions = lagging_plant_positions(controller, (3.0, 0.0), 0.7 * limit, 300)
+    x, farthest = positions[-1], max(positions)
     assert abs(x - 3.0) < 0.01
     if lag_s == 0.0:
         assert farthest - 3.0 > 0.1
@@ -209,15 +218,9 @@ def test_p_base_follows_a_lagging_plant_not_the_command():
     target = (3.0, 0.0)
     predictions = {k: controller.predict(ChassisMotion(0.0, 0.0, 0.0, 0.0), target, k * 0.01, measured=(0.0, 0.0)) for k in (50, 100, 140, 200)}
     command_only = {k: controller.predict(ChassisMotion(0.0, 0.0, 0.0, 0.0), target, k * 0.01) for k in predictions}
-    x = vx = 0.0
-    last = None
-    for k in range(1, 201):
-        last = controller.command(ChassisState(t_ns=k * 10_000_000, x=x, y=0.0, alpha=0.0, vx=vx, vy=0.0, omega=0.0), last, target)
-        dv = 15.0 * (last.vx - vx) * 0.01
-        vx += max(-limit * 0.01, min(limit * 0.01, dv))
-        x += vx * 0.01
-        if k in predictions:
-            assert predictions[k].x == pytest.approx(x, abs=0.03)
+    positions = lagging_plant_positions(controller, target, limit, 200)
+    for k, prediction in predictions.items():
+        assert prediction.x == pytest.approx(positions[k - 1], abs=0.03)
     assert max(abs(command_only[k].x - predictions[k].x) for k in predictions) > 0.1
 
 

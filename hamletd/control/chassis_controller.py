@@ -191,14 +191,15 @@ class ChassisController:
         """Where the law takes the chassis in ``duration_s`` (p_base when the duration is t_avail),
         at the acceleration the plant achieves; ``start`` carries the last commanded velocity.
 
-        With ``brake_lag_s`` the plant is modelled as following the command that late, from its
-        ``measured`` velocity: while braking the command leads the plant (which keeps to about the
-        paper's braking curve), and a p_base that took the command for the plant fell short of
-        where the chassis got to.
+        With ``brake_lag_s`` and the plant's ``measured`` velocity, the plant is modelled as
+        following the command through a first-order lag of that length (its change limited to
+        the acceleration it achieves): while braking the command leads the plant (which keeps to
+        about the paper's braking curve), and a p_base that took the command for the plant fell
+        short of where the chassis got to. Without them, the law's own commanded trajectory.
         """
-        if self.brake_lag > 0.0 and measured is not None:
-            return self._predict_lagging(start, measured, target, duration_s)
-        x, y, vx, vy = start.x, start.y, start.vx, start.vy
+        x, y, cvx, cvy = start.x, start.y, start.vx, start.vy
+        lag = self.brake_lag if measured is not None else 0.0
+        vx, vy = measured if lag > 0.0 else (cvx, cvy)
         t = 0.0
         tx, ty = target
         period, step = self.period_s, self._step
@@ -206,34 +207,17 @@ class ChassisController:
         while t < duration_s - 1e-9:
             left = duration_s - t
             dt = left if left < period else period  # min() without the builtin's call overhead
-            x, y, vx, vy, _ = step(x, y, vx, vy, tx, ty, dt, accel, accel)
-            t += dt
-            if abs(x - tx) < 1e-4 and abs(y - ty) < 1e-4 and abs(vx) < 1e-3 and abs(vy) < 1e-3:
-                return ChassisMotion(tx, ty, 0.0, 0.0)
-        return ChassisMotion(x, y, vx, vy)
-
-    def _predict_lagging(
-        self, start: ChassisMotion, measured: tuple[float, float], target: tuple[float, float], duration_s: float
-    ) -> ChassisMotion:
-        """``predict`` for a plant whose velocity follows the command through a first-order lag
-        of ``brake_lag_s``, its change limited to the acceleration the plant achieves."""
-        x, y, cvx, cvy = start.x, start.y, start.vx, start.vy
-        vx, vy = measured
-        t = 0.0
-        tx, ty = target
-        period, step, lag = self.period_s, self._step, self.brake_lag
-        accel = self.plant.value
-        while t < duration_s - 1e-9:
-            left = duration_s - t
-            dt = left if left < period else period
-            _, _, cvx, cvy, _ = step(x, y, cvx, cvy, tx, ty, dt, accel, accel)
-            share = dt / lag if dt < lag else 1.0
-            ax, ay = (cvx - vx) * share, (cvy - vy) * share
-            dv = math.hypot(ax, ay)
-            if dv > accel * dt:
-                ax, ay = ax * accel * dt / dv, ay * accel * dt / dv
-            vx, vy = vx + ax, vy + ay
-            x, y = x + vx * dt, y + vy * dt
+            cx, cy, cvx, cvy, _ = step(x, y, cvx, cvy, tx, ty, dt, accel, accel)
+            if lag > 0.0:
+                share = dt / lag if dt < lag else 1.0
+                ax, ay = (cvx - vx) * share, (cvy - vy) * share
+                dv = math.hypot(ax, ay)
+                if dv > accel * dt:
+                    ax, ay = ax * accel * dt / dv, ay * accel * dt / dv
+                vx, vy = vx + ax, vy + ay
+                x, y = x + vx * dt, y + vy * dt
+            else:
+                x, y, vx, vy = cx, cy, cvx, cvy
             t += dt
             if abs(x - tx) < 1e-4 and abs(y - ty) < 1e-4 and abs(vx) < 1e-3 and abs(vy) < 1e-3 and abs(cvx) < 1e-3 and abs(cvy) < 1e-3:
                 return ChassisMotion(tx, ty, 0.0, 0.0)
