@@ -144,3 +144,24 @@ def test_a_swing_into_a_point_the_arm_cannot_reach_commits_to_nothing():
     # The reachable goal at the same time binds.
     arm.plan_swing(inside, arm.aim(hit, stroke, chassis.chassis_xy, 0.0, chassis.q))
     assert arm.committed(inside, 1)
+
+
+def test_a_swing_planned_too_late_for_a_full_one_commits_only_where_its_acceleration_begins():
+    """A drive first seen 0.2 s before its hit is swung into at once, on its first fits (tens of
+    milliseconds off in time): its hit time is chosen again until the acceleration into the hit
+    would begin, as a full swing's is (and 0.08 s before t_h at the latest), and kept from there."""
+    kin = ArmKinematics(CONFIG.resolve_path(CONFIG.arm.urdf))
+    arm = ModelArm(kin, CONFIG.arm)
+    hit, stroke, chassis = _goal(kin, arm)
+    arm.rebase(0, np.array(CONFIG.arm.ready_pose))
+    goal = arm.aim(hit, stroke, chassis.chassis_xy, 0.0, chassis.q)
+    planned = hit.t_h_ns - int(0.2 * NS_PER_S)
+    arm.plan_swing(planned, goal)
+    assert arm.trajectory.segments[0].t0_ns == planned  # no preparation: straight into the hit
+    commit = arm.swing_start_ns
+    assert planned < commit <= hit.t_h_ns - int(0.08 * NS_PER_S)
+    assert not arm.committed(planned, 1) and not arm.committed(commit - 1, 1)
+    assert arm.committed(commit, 1)
+    # A re-plan after the commitment does not move it later.
+    arm.plan_swing(commit + 1_000_000, arm.aim(hit, stroke, chassis.chassis_xy, 0.0, chassis.q))
+    assert arm.swing_start_ns == commit and arm.committed(commit + 1_000_000, 1)

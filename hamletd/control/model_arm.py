@@ -39,6 +39,10 @@ _SPEED_SHARE = 0.95  # planned joint speeds stay under this share of the URDF li
 _MIN_READY_S = 0.25
 _REBASE_RAD = 0.35  # the reference is re-based on the measured angles when this far off
 _UNREACHED_M = 0.15  # a swing goal whose face the IK left further than this from the hit point binds nothing
+# A swing is committed this long before t_h at the latest: the motors do not follow a swing changed
+# later (committed where a swing shortened by its joint limits begins, down to 0.02 s before t_h,
+# the face met drops turned and put them into the net).
+_LATEST_COMMIT_S = 0.08
 
 
 @dataclass(frozen=True)
@@ -139,9 +143,13 @@ class ModelArm:
             segments.append(QuinticSegment.between(t_start, (goal.t_h_ns - t_start) / NS_PER_S, start, hit_state))
             self.swing_start_ns = t_start
         else:
-            # Too late for a full swing (or already in it): straight from here into the hit.
+            # Too late for a full swing (or already in it): straight from here into the hit. The
+            # swing commits where its acceleration into the hit would begin, as a full one does,
+            # not at once: a shuttle first seen this late (a drive) is on its first fits, tens of
+            # milliseconds off in time, and the hit is chosen again until then.
             segments.append(QuinticSegment.between(t_ns, to_hit, now, hit_state))
-            self.swing_start_ns = min(t_ns, self.swing_start_ns if self.swing_start_ns is not None else t_ns)
+            commit_ns = max(t_ns, goal.t_h_ns - int(round(max(_LATEST_COMMIT_S, t_swing) * NS_PER_S)))
+            self.swing_start_ns = commit_ns if self.swing_start_ns is None else min(commit_ns, self.swing_start_ns)
         t_hit = segments[-1].t1_ns
         end = JointState.at_rest(q_end)
         segments.append(QuinticSegment.between(t_hit, t_follow, hit_state, end))
