@@ -206,6 +206,22 @@ def test_the_chassis_brakes_early_enough_for_a_lagging_plant(lag_s):
         assert farthest - 3.0 < 0.03
 
 
+def test_a_plant_slower_than_the_command_accelerates_at_its_own_limit():
+    # The hall's base: velocity loop 15/s, 0.7 of the profile's acceleration. The command ramps at
+    # the profile's a_max and so runs ahead of it; held within a lead of the measured velocity the
+    # plant stays saturated. Re-basing the command to the measured velocity whenever it ran 0.75
+    # m/s ahead left the loop unsaturated after each re-base.
+    from hamletd.control.chassis_controller import ChassisController
+
+    config = load_config(None).with_overrides(planner={"learn_plant_accel": False})
+    limit = config.chassis.active.planner_max_accel_mps2
+    controller = ChassisController(config.planner, config.chassis.active, 0.01)
+    positions = lagging_plant_positions(controller, (6.0, 0.0), 0.7 * limit, 60)
+    speed_at_600ms = (positions[-1] - positions[-2]) / 0.01
+    # Saturated all but the lag's first few periods: 4.0 m/s here (re-basing: 3.7).
+    assert speed_at_600ms >= 0.9 * 0.7 * limit * 0.6
+
+
 def test_p_base_follows_a_lagging_plant_not_the_command():
     # With brake_lag_s the command leads the plant by the lag while braking; p_base must predict
     # where the plant gets to (run the same plant as the test above, at the profile's limit, and

@@ -37,8 +37,22 @@ from hamletd.config.planner import PlannerConfig
 
 # Braking uses part of the acceleration limit: the rest absorbs velocity noise and latency.
 _BRAKE_SHARE = 0.8
-# A commanded velocity this far from the measured one is re-based (after an e-stop, a collision).
-_REBASE_MPS = 0.75
+# The command leads the measured velocity by at most this much: enough that the plant's velocity
+# loop (gain about 1/brake_lag_s) is saturated, so a plant slower than a_max accelerates at its
+# own limit instead of the command running away from it (and after an e-stop or a collision the
+# command starts again from what the chassis does). Re-basing the command to the measured
+# velocity instead left the loop unsaturated after every re-base: 3.4 m/s after 0.6 s from rest
+# where the hall's 7 m/s^2 plant gives 4.0.
+_LEAD_MPS = 0.75
+
+
+def _within_lead(cvx: float, cvy: float, vx: float, vy: float) -> tuple[float, float]:
+    """The commanded velocity (cvx, cvy) moved to within _LEAD_MPS of the measured (vx, vy)."""
+    gx, gy = cvx - vx, cvy - vy
+    gap = math.hypot(gx, gy)
+    if gap <= _LEAD_MPS:
+        return cvx, cvy
+    return vx + gx * _LEAD_MPS / gap, vy + gy * _LEAD_MPS / gap
 MAX_YAW_RATE = 4.0  # rad/s; the URDF's chassis_yaw allows 8, half of it keeps the arm base steady
 
 
@@ -171,10 +185,7 @@ class ChassisController:
 
     def command(self, state: ChassisState, last: ChassisCommand | None, target: tuple[float, float]) -> ChassisCommand:
         """Velocity command of this period toward ``target``, continuing from the last command."""
-        if last is None or math.hypot(last.vx - state.vx, last.vy - state.vy) > _REBASE_MPS:
-            vx0, vy0 = state.vx, state.vy
-        else:
-            vx0, vy0 = last.vx, last.vy
+        vx0, vy0 = (state.vx, state.vy) if last is None else _within_lead(last.vx, last.vy, state.vx, state.vy)
         _, _, vx, vy, limited = self._step(state.x, state.y, vx0, vy0, target[0], target[1], self.period_s, self.max_accel, self.plant.value)
         if self.learns_plant:
             push = None
@@ -204,10 +215,13 @@ class ChassisController:
         tx, ty = target
         period, step = self.period_s, self._step
         accel = self.plant.value
+        command_accel = self.max_accel if lag > 0.0 else accel
         while t < duration_s - 1e-9:
             left = duration_s - t
             dt = left if left < period else period  # min() without the builtin's call overhead
-            cx, cy, cvx, cvy, _ = step(x, y, cvx, cvy, tx, ty, dt, accel, accel)
+            if lag > 0.0:  # the command as ``command`` makes it: a_max, at most _LEAD_MPS ahead of the plant
+                cvx, cvy = _within_lead(cvx, cvy, vx, vy)
+            cx, cy, cvx, cvy, _ = step(x, y, cvx, cvy, tx, ty, dt, command_accel, accel)
             if lag > 0.0:
                 share = dt / lag if dt < lag else 1.0
                 ax, ay = (cvx - vx) * share, (cvy - vy) * share
