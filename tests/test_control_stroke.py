@@ -165,3 +165,21 @@ def test_a_swing_planned_too_late_for_a_full_one_commits_only_where_its_accelera
     # A re-plan after the commitment does not move it later.
     arm.plan_swing(commit + 1_000_000, arm.aim(hit, stroke, chassis.chassis_xy, 0.0, chassis.q))
     assert arm.swing_start_ns == commit and arm.committed(commit + 1_000_000, 1)
+
+
+def test_a_late_swing_after_an_earlier_flights_swing_is_not_committed_at_once():
+    """The commitment of one flight's swing binds nothing in the next: a drive swung into 0.2 s
+    out after a full swing at another flight commits where its own acceleration begins."""
+    kin = ArmKinematics(CONFIG.resolve_path(CONFIG.arm.urdf))
+    arm = ModelArm(kin, CONFIG.arm)
+    hit, stroke, chassis = _goal(kin, arm)
+    arm.rebase(0, np.array(CONFIG.arm.ready_pose))
+    arm.plan_swing(int(0.2 * NS_PER_S), arm.aim(hit, stroke, chassis.chassis_xy, 0.0, chassis.q))
+    assert arm.committed(hit.t_h_ns, 1)
+    later = 3 * NS_PER_S
+    drive = HitTarget(2, hit.t_h_ns + later, hit.p, hit.v, 4.6, False)
+    goal = arm.aim(drive, stroke, chassis.chassis_xy, 0.0, chassis.q)
+    planned = drive.t_h_ns - int(0.2 * NS_PER_S)
+    arm.plan_swing(planned, goal)
+    assert not arm.committed(planned, 2)
+    assert planned < arm.swing_start_ns <= drive.t_h_ns - int(0.08 * NS_PER_S)

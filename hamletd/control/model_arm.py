@@ -93,6 +93,10 @@ class ModelArm:
         p = ball_in_robot_frame(hit.p, p_base, alpha)
         normal = vector_in_robot_frame(stroke.normal, alpha)
         v = vector_in_robot_frame(stroke.v_racket, alpha)
+        if self.goal is None or self.goal.flight_id != hit.flight_id:
+            # A new flight's swing: the last flight's commitment binds nothing (kept, it committed
+            # every late swing after the first at once, on its first fit).
+            self.swing_start_ns = None
         seed = self.goal.q if self.goal is not None else q_seed
         ik = self.kinematics.ik(p, normal, seed)
         qd = self.kinematics.joint_velocity(ik.q, v, self.config.tilt_weight)
