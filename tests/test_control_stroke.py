@@ -183,3 +183,19 @@ def test_a_late_swing_after_an_earlier_flights_swing_is_not_committed_at_once():
     arm.plan_swing(planned, goal)
     assert not arm.committed(planned, 2)
     assert planned < arm.swing_start_ns <= drive.t_h_ns - int(0.08 * NS_PER_S)
+
+
+def test_the_stroke_is_swung_relative_to_a_chassis_still_moving_at_t_h():
+    """A chassis that cannot stop in time (a net shot: 3-4 m/s at t_h) carries the racket with it:
+    the arm swings the stroke's racket velocity less the chassis's, seen in the robot frame."""
+    kin = ArmKinematics(CONFIG.resolve_path(CONFIG.arm.urdf))
+    arm = ModelArm(kin, CONFIG.arm)
+    hit, stroke, chassis = _goal(kin, arm)
+    alpha = 0.3
+    still = arm.aim(hit, stroke, chassis.chassis_xy, alpha, chassis.q)
+    arm.goal = None
+    moving = arm.aim(hit, stroke, chassis.chassis_xy, alpha, chassis.q, v_base=np.array((3.0, -1.5)))
+    c, s = np.cos(alpha), np.sin(alpha)
+    chassis_in_robot = np.array((c * 3.0 + s * -1.5, -s * 3.0 + c * -1.5, 0.0))
+    assert np.allclose(still.v - moving.v, chassis_in_robot)
+    assert np.allclose(still.p, moving.p) and np.allclose(still.normal, moving.normal)

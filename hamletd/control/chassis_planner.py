@@ -50,6 +50,7 @@ class FlightPlanState:
     face_offset: np.ndarray  # racket face centre in the robot frame in that posture
     p_base: np.ndarray
     alpha_base: float
+    v_base: np.ndarray  # the chassis velocity at t_h (world xy): the racket's stroke is relative to it
 
 
 class ChassisPlanner:
@@ -113,22 +114,23 @@ class ChassisPlanner:
         # the damped target of t_h (p_tar itself as soon as T_init has passed by then).
         t_cur_at_hit = (hit.t_h_ns - started) / NS_PER_S
         goal = damped_target(p_init, p_tar, trust_factor(t_cur_at_hit, self.config.T_init))
-        p_base, alpha_base = self._reach(chassis, last_command, goal, t_avail)
+        p_base, alpha_base, v_base = self._reach(chassis, last_command, goal, t_avail)
         self.state = FlightPlanState(
             flight_id=hit.flight_id, started_ns=started, p_init=p_init, p_tar=p_tar, frozen=frozen, hit=hit,
-            arm_q=arm_q, face_offset=face_offset, p_base=p_base, alpha_base=alpha_base,
+            arm_q=arm_q, face_offset=face_offset, p_base=p_base, alpha_base=alpha_base, v_base=v_base,
         )
         return self.state
 
     def _reach(
         self, chassis: ChassisState, last: ChassisCommand | None, goal: np.ndarray, t_avail: float
-    ) -> tuple[np.ndarray, float]:
-        """p_base and alpha at t_h: the controller law run forward from the current motion."""
+    ) -> tuple[np.ndarray, float, np.ndarray]:
+        """p_base, alpha and the chassis velocity at t_h: the controller law run forward from the
+        current motion."""
         vx, vy = (last.vx, last.vy) if last is not None else (chassis.vx, chassis.vy)
         end = self.controller.predict(
             ChassisMotion(chassis.x, chassis.y, vx, vy), (float(goal[0]), float(goal[1])), t_avail, measured=(chassis.vx, chassis.vy)
         )
-        return np.array((end.x, end.y)), self.controller.predict_heading(chassis.alpha, t_avail)
+        return np.array((end.x, end.y)), self.controller.predict_heading(chassis.alpha, t_avail), np.array((end.vx, end.vy))
 
     def tick(self, t_ns: int) -> ChassisPlan | None:
         """The planner state at this tick: sigma, t_avail, the freeze; None between flights."""

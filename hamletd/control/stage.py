@@ -114,6 +114,7 @@ class _PlanInProgress:
     stroke: Stroke | None = None
     p_base: np.ndarray | None = None
     alpha_base: float = 0.0
+    v_base: np.ndarray | None = None
     arm_q: np.ndarray | None = None
 
 
@@ -279,7 +280,7 @@ class ControlStage(Stage):
             return
         state = self.planner.plan(t_ns, board.flight_started_ns, chassis, board.chassis_command, pending.hit, pending.stroke.normal)
         self._last_plan_ns = t_ns
-        self._pending = replace(pending, p_base=state.p_base, alpha_base=state.alpha_base, arm_q=state.arm_q)
+        self._pending = replace(pending, p_base=state.p_base, alpha_base=state.alpha_base, v_base=state.v_base, arm_q=state.arm_q)
 
     def _plan_arm(self, t_ns: int, pending: "_PlanInProgress") -> None:
         if pending.hit.flight_id != self._flight_id:
@@ -290,7 +291,7 @@ class ControlStage(Stage):
         arm_stroke = self._arm_strokes.stroke(arm_hit)
         if self.model.goal is None or self.model.goal.flight_id != arm_hit.flight_id:
             self.swings += 1
-        goal = self.model.aim(arm_hit, arm_stroke, pending.p_base, pending.alpha_base, pending.arm_q)
+        goal = self.model.aim(arm_hit, arm_stroke, pending.p_base, pending.alpha_base, pending.arm_q, pending.v_base)
         if self.model.trajectory is not None:
             self.model.plan_swing(t_ns, goal)
 
