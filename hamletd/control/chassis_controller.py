@@ -41,9 +41,11 @@ _BRAKE_SHARE = 0.8
 # loop (gain about 1/brake_lag_s) is saturated, so a plant slower than a_max accelerates at its
 # own limit instead of the command running away from it (and after an e-stop or a collision the
 # command starts again from what the chassis does). Re-basing the command to the measured
-# velocity instead left the loop unsaturated after every re-base: 3.4 m/s after 0.6 s from rest
+# velocity instead left the loop unsaturated after every re-base: 3.7 m/s after 0.6 s from rest
 # where the hall's 7 m/s^2 plant gives 4.0.
 _LEAD_MPS = 0.75
+
+MAX_YAW_RATE = 4.0  # rad/s; the URDF's chassis_yaw allows 8, half of it keeps the arm base steady
 
 
 def _within_lead(cvx: float, cvy: float, vx: float, vy: float) -> tuple[float, float]:
@@ -53,7 +55,6 @@ def _within_lead(cvx: float, cvy: float, vx: float, vy: float) -> tuple[float, f
     if gap <= _LEAD_MPS:
         return cvx, cvy
     return vx + gx * _LEAD_MPS / gap, vy + gy * _LEAD_MPS / gap
-MAX_YAW_RATE = 4.0  # rad/s; the URDF's chassis_yaw allows 8, half of it keeps the arm base steady
 
 
 @dataclass(frozen=True)
