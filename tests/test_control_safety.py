@@ -116,11 +116,12 @@ def test_non_finite_output_is_refused(layer):
     assert str(r.violation) == "non-finite output" and np.all(np.isfinite(r.qd))
 
 
-def _run_learned(tmp_path, value, ticks=120, hit_height=CONFIG.planner.H_b, scope="paper_rule", frozen=None):
+def _run_learned(tmp_path, value, ticks=120, hit_height=CONFIG.planner.H_b, scope="paper_rule", frozen=None,
+                 chassis_xy=(-3.6, 0.0), chassis_vy=0.0):
     model = constant_policy(tmp_path / "policy.onnx", value)
     config = CONFIG.with_overrides(arm={"strategy": "learned"}, policy={"model": str(model), "warmup_runs": 1, "scope": scope})
     board = Blackboard(mode="run")
-    board.chassis = ChassisState(0, -3.6, 0.0, 0.0, 0.0, 0.0, 0.0)
+    board.chassis = ChassisState(0, *chassis_xy, 0.0, 0.0, chassis_vy, 0.0)
     arm = RecordingArm()
     stage = ControlStage(config, board, NullTelemetry(), arm)
     preds = list(drifting_predictions(hit_height))
@@ -168,6 +169,23 @@ def test_a_hit_off_the_paper_rule_is_pi_pms_once_the_plan_is_frozen(tmp_path):
     first_frozen = frozen.index(True)
     assert "learned" not in sources[first_frozen:] and "learned" in sources[:first_frozen]
     assert stage.off_rule_handovers == 1 and stage.fallbacks == 1
+
+
+def test_an_H_b_hit_met_by_a_chassis_still_running_is_pi_pms_from_the_freeze(tmp_path):
+    # The chassis stands where the planner sends it, measured at rest or still running sideways
+    # at 4 m/s: from 4 m/s the planner's law cannot stop it within T_b, so the plan has it passing
+    # p_base at speed, and the policy, which sees no chassis state, would return the shuttle with
+    # that velocity added.
+    planned, _ = _run_learned(tmp_path, 0.0, ticks=100)
+    p_tar = tuple(float(v) for v in planned.planner.state.p_tar)
+    decided = {}
+    for vy in (0.0, 4.0):
+        frozen = []
+        stage, messages = _run_learned(tmp_path, 0.0, ticks=200, frozen=frozen, chassis_xy=p_tar, chassis_vy=vy)
+        first_frozen = frozen.index(True)
+        decided[vy] = messages[first_frozen].source
+        assert "learned" in [m.source for m in messages[:first_frozen]]
+    assert decided == {0.0: "learned", 4.0: "model"}
 
 
 def test_every_hit_scope_leaves_the_same_flight_to_the_policy(tmp_path):

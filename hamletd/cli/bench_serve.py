@@ -139,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"policy inference in the daemon: {len(result.policy_latencies_ns)} runs, p50 {in_daemon[0]:.1f} us, "
               f"p99 {in_daemon[1]:.1f} us; alone: p50 {alone[0]:.1f} us, p99 {alone[1]:.1f} us; "
               f"{result.fallbacks} of {result.swings} swings handed to pi_PM ({result.off_rule_handovers} of them "
-              f"because the hit left the paper's rule, [policy] scope = {config.policy.scope!r})")
+              f"because the hit left the paper's rule, [policy] scope = {config.policy.scope!r}; "
+              f"{result.moving_base_handovers} of those with the chassis faster than {config.policy.max_base_speed_mps} m/s at the hit)")
     doc = {
         "strategy": args.strategy,
         "trials": args.trials,

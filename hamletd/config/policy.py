@@ -19,3 +19,10 @@ class PolicyConfig(Section):
         description="flights the policy swings at: paper_rule, those hit where the descending flight crosses H_b (the paper's "
         "stroke, the one the shipped policy returns; README 'Training'), handing reach-band and lower hits to pi_PM; every_hit, all",
     )
+    max_base_speed_mps: float = Field(
+        0.75,
+        ge=0.0,
+        description="with scope paper_rule, a flight whose chassis is predicted faster than this at the hit goes to pi_PM: "
+        "the paper's stroke is made from a base at rest at p_base, and the policy sees no chassis state",
+    )
+

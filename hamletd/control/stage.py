@@ -172,6 +172,7 @@ class ControlStage(Stage):
         self._was_running = False
         self.fallbacks = 0  # flights handed to pi_PM, for either reason
         self.off_rule_handovers = 0  # of which because the hit left the paper's rule
+        self.moving_base_handovers = 0  # of those, because the chassis was still running at the hit
         self.swings = 0  # swings started: flights the arm was first aimed into
 
     # ------------------------------------------------------------------ the tick
@@ -377,7 +378,13 @@ class ControlStage(Stage):
         if self.config.policy.scope == "every_hit" or state is None or state.flight_id != flight_id:
             return False
         hit = state.hit
-        if not hit.in_band and abs(float(hit.p[2]) - self.config.planner.H_b) <= _RULE_HEIGHT_TOL_M:
+        at_h_b = not hit.in_band and abs(float(hit.p[2]) - self.config.planner.H_b) <= _RULE_HEIGHT_TOL_M
+        # The paper moves the flight rigidly into the frame of p_base: a chassis at rest there. The
+        # policy sees no chassis state, so a base still travelling at the hit adds its velocity to
+        # the return unseen (tri's pushes went 2 m wide at 1.1-1.4 m/s); pi_PM aims relative to it.
+        base_speed = float(np.hypot(state.v_base[0], state.v_base[1]))
+        moving = base_speed > self.config.policy.max_base_speed_mps
+        if at_h_b and not moving:
             return False
         # Decided once p_tar is frozen (t_avail <= T_b), as early fits put deep serves on the band and
         # take them off it again; but a band hit of a flight whose F^_o never comes down through H_b
@@ -392,8 +399,12 @@ class ControlStage(Stage):
         self._off_rule_flight = flight_id
         self.fallbacks += 1
         self.off_rule_handovers += 1
-        log.info("flight %d: hit %s at %.2f m, off the paper's rule: pi_PM swings", flight_id,
-                 "in the reach band" if hit.in_band else "refined", float(hit.p[2]))
+        if at_h_b:
+            self.moving_base_handovers += 1
+            log.info("flight %d: chassis still at %.2f m/s at the hit, off the paper's rule: pi_PM swings", flight_id, base_speed)
+        else:
+            log.info("flight %d: hit %s at %.2f m, off the paper's rule: pi_PM swings", flight_id,
+                     "in the reach band" if hit.in_band else "refined", float(hit.p[2]))
         return True
 
     def _observe(self, plan, q: np.ndarray) -> np.ndarray | None:

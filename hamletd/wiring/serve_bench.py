@@ -41,6 +41,7 @@ class ServeRun:
     wall_seconds: float
     fallbacks: int  # learned swings handed to pi_PM
     off_rule_handovers: int  # of which because the hit left the paper's rule ([policy] scope)
+    moving_base_handovers: int  # of those, an H_b hit with the chassis still running ([policy] max_base_speed_mps)
     swings: int  # swings started (flights the arm was planned into)
     policy_latencies_ns: list[int]
 
@@ -137,7 +138,7 @@ def run_serves(
     control = run.control
     latencies = list(control.policy.latencies_ns) if control.policy is not None else []
     return ServeRun(run.world.referee.outcomes, run.world.sim_seconds, run.wall_seconds, control.fallbacks,
-                    control.off_rule_handovers, control.swings, latencies)
+                    control.off_rule_handovers, control.moving_base_handovers, control.swings, latencies)
 
 
 def percentiles_us(latencies_ns: list[int]) -> tuple[float, float]:
