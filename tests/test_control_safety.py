@@ -117,7 +117,7 @@ def test_non_finite_output_is_refused(layer):
 
 
 def _run_learned(tmp_path, value, ticks=120, hit_height=CONFIG.planner.H_b, scope="paper_rule", frozen=None,
-                 chassis_xy=(-3.6, 0.0), chassis_vy=0.0):
+                 chassis_xy=(-3.6, 0.0), chassis_vy=0.0, t_avail=None):
     model = constant_policy(tmp_path / "policy.onnx", value)
     config = CONFIG.with_overrides(arm={"strategy": "learned"}, policy={"model": str(model), "warmup_runs": 1, "scope": scope})
     board = Blackboard(mode="run")
@@ -138,6 +138,8 @@ def _run_learned(tmp_path, value, ticks=120, hit_height=CONFIG.planner.H_b, scop
         messages.append(board.arm_command)
         if frozen is not None:
             frozen.append(board.plan is not None and board.plan.frozen)
+        if t_avail is not None:
+            t_avail.append(math.inf if board.plan is None else board.plan.t_avail)
     return stage, messages
 
 
@@ -171,21 +173,25 @@ def test_a_hit_off_the_paper_rule_is_pi_pms_once_the_plan_is_frozen(tmp_path):
     assert stage.off_rule_handovers == 1 and stage.fallbacks == 1
 
 
-def test_an_H_b_hit_met_by_a_chassis_still_running_is_pi_pms_from_the_freeze(tmp_path):
+def test_an_H_b_hit_met_by_a_chassis_still_running_is_pi_pms_half_a_second_ahead(tmp_path):
     # The chassis stands where the planner sends it, measured at rest or still running sideways
-    # at 4 m/s: from 4 m/s the planner's law cannot stop it within T_b, so the plan has it passing
+    # at 4 m/s: from 4 m/s the planner's law cannot stop it in time, so the plan has it passing
     # p_base at speed, and the policy, which sees no chassis state, would return the shuttle with
-    # that velocity added.
+    # that velocity added. pi_PM takes such a flight once the hit is under 0.5 s away, before the
+    # freeze, so that it prepares its own swing; at rest the policy keeps it.
     planned, _ = _run_learned(tmp_path, 0.0, ticks=100)
     p_tar = tuple(float(v) for v in planned.planner.state.p_tar)
-    decided = {}
+    handed_at = {}
     for vy in (0.0, 4.0):
-        frozen = []
-        stage, messages = _run_learned(tmp_path, 0.0, ticks=200, frozen=frozen, chassis_xy=p_tar, chassis_vy=vy)
+        frozen, t_avail = [], []
+        stage, messages = _run_learned(tmp_path, 0.0, ticks=200, frozen=frozen, chassis_xy=p_tar, chassis_vy=vy, t_avail=t_avail)
+        sources = [m.source for m in messages]
         first_frozen = frozen.index(True)
-        decided[vy] = messages[first_frozen].source
-        assert "learned" in [m.source for m in messages[:first_frozen]]
-    assert decided == {0.0: "learned", 4.0: "model"}
+        assert "learned" in sources[:first_frozen]
+        handed = [k for k in range(first_frozen + 1) if sources[k] == "model" and "learned" in sources[:k]]
+        handed_at[vy] = None if not handed else t_avail[handed[0]]
+    assert handed_at[0.0] is None
+    assert handed_at[4.0] is not None and CONFIG.planner.T_b < handed_at[4.0] <= 0.5
 
 
 def test_every_hit_scope_leaves_the_same_flight_to_the_policy(tmp_path):

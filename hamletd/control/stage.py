@@ -388,13 +388,17 @@ class ControlStage(Stage):
             return False
         # Decided once p_tar is frozen (t_avail <= T_b), as early fits put deep serves on the band and
         # take them off it again; but a band hit of a flight whose F^_o never comes down through H_b
-        # (a drive, a net shot) goes as soon as the hit is under _EARLY_T_AVAIL_S away, where serves'
-        # fits have settled: pi_PM's swing needs the time.
-        # A frozen H_b hit refined in the last swing time stays the policy's: its swing is under way.
+        # (a drive, a net shot), and an H_b hit met by a running base, go as soon as the hit is under
+        # _EARLY_T_AVAIL_S away, where serves' fits have settled: pi_PM's swing needs the time (taken
+        # over at the freeze, it started from the policy's raised racket and missed tri's deep drives).
+        # An H_b hit refined, or met by a running base, in the last swing time stays the policy's: its
+        # swing is under way.
         left_s = (hit.t_h_ns - t_ns) / NS_PER_S
         prediction = self.board.prediction
         never_at_h_b = hit.in_band and prediction is not None and prediction.flight_id == flight_id and prediction.hit is None
-        if not ((never_at_h_b and left_s <= _EARLY_T_AVAIL_S) or (state.frozen and left_s >= self.config.arm.swing_time_s)):
+        swing_ahead = left_s >= self.config.arm.swing_time_s
+        early = never_at_h_b or (at_h_b and swing_ahead)
+        if not ((early and left_s <= _EARLY_T_AVAIL_S) or (state.frozen and swing_ahead)):
             return False
         self._off_rule_flight = flight_id
         self.fallbacks += 1
