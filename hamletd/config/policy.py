@@ -22,7 +22,7 @@ class PolicyConfig(Section):
     max_base_speed_mps: float = Field(
         0.75,
         ge=0.0,
-        description="with scope paper_rule, a flight whose chassis is predicted faster than this at the hit goes to pi_PM: "
-        "the paper's stroke is made from a base at rest at p_base, and the policy sees no chassis state",
+        description="with scope paper_rule, an H_b hit whose chassis is planned faster than this (m/s) at t_h goes to pi_PM "
+        "once the hit is under 0.5 s away: the paper's stroke is made from a base at rest at p_base, and the policy sees no "
+        "chassis state",
     )
-
